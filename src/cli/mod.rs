@@ -1,0 +1,65 @@
+//! The `granlab` command line: clap argument types and one file per subcommand.
+//!
+//! Exit codes (mapped here, in one place): 0 success; 1 the run failed (a blow-up, a
+//! settling that did not settle); 2 bad input (arguments, scene file); 3 I/O error.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+pub mod bench;
+
+/// granlab: a virtual materials-testing lab for granular matter.
+#[derive(Debug, Parser)]
+#[command(name = "granlab", version, about)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Time the DEM core on a built-in benchmark scene.
+    Bench(bench::BenchArgs),
+}
+
+/// How a subcommand failed, which decides the exit code.
+#[derive(Debug, thiserror::Error)]
+pub enum Failure {
+    /// The user's input is wrong.
+    #[error("{0}")]
+    Input(String),
+    /// The simulation stopped.
+    #[error("{0}")]
+    Run(String),
+    /// Reading or writing a file failed.
+    #[error("{0}")]
+    Io(String),
+}
+
+impl Failure {
+    fn exit_code(&self) -> u8 {
+        match self {
+            Failure::Run(_) => 1,
+            Failure::Input(_) => 2,
+            Failure::Io(_) => 3,
+        }
+    }
+}
+
+/// Parses the process arguments and runs the subcommand.
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Bench(args) => bench::run(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("granlab: {e}");
+            ExitCode::from(e.exit_code())
+        }
+    }
+}

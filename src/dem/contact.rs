@@ -1,0 +1,84 @@
+//! The Hertz-Mindlin contact law with restitution-calibrated damping and a Coulomb limit.
+//!
+//! For an overlap `delta`, effective radius `R*`, effective mass `m*` and the pair's
+//! coefficients ([`PairCoeffs`]):
+//!
+//! - normal: `F_n = max(0, 4/3 E* sqrt(R* delta) delta + alpha sqrt(m* 4/3 E* sqrt(R* delta)) v_n)`
+//!   (Hertz 1882; damping of Tsuji et al. 1992 with `alpha` calibrated so that a binary
+//!   impact gives back the requested restitution, see [`super::restitution`]); the `max`
+//!   keeps the force repulsive;
+//! - tangential: a Mindlin no-slip spring of stiffness `k_t = 8 G* sqrt(R* delta)` acting on
+//!   the accumulated tangential displacement `xi` (kept per contact), with viscous damping
+//!   `alpha sqrt(2/3 m* k_t)` (the same ratio to the critical value as the normal part, as in
+//!   LIGGGHTS' `tangential history`). Each step `xi` is first turned into the current tangent
+//!   plane, keeping its length (as LAMMPS `pair granular` does), then incremented by
+//!   `v_t dt`;
+//! - Coulomb: if `|F_t| > mu F_n` the tangential force is scaled back to `mu F_n` and the
+//!   spring is reset to `xi = -F_t / k_t`, so that it holds exactly the sliding force.
+//!
+//! The effective mass uses the masses of the two *bodies* (clumps), as LAMMPS does for rigid
+//! bodies, so that damping and restitution refer to the clumps that collide.
+
+use crate::math::{Real, Vector};
+
+use super::material::PairCoeffs;
+
+/// What one contact evaluation produced.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct ContactForce {
+    /// Force on the first body (the one `normal` points away from) [N].
+    pub force: Vector,
+    /// Elastic energy stored in the contact [J] (only when asked for, else 0).
+    pub energy: Real,
+}
+
+/// Evaluates the contact law. `normal` is the unit vector from the first sphere's centre
+/// towards the other (sphere or wall); `v_rel` the velocity of the first contact point
+/// relative to the other's; `history` the tangential spring, updated in place.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub(crate) fn hertz_mindlin(
+    c: &PairCoeffs,
+    friction: Real,
+    r_eff: Real,
+    m_eff: Real,
+    delta: Real,
+    normal: &Vector,
+    v_rel: &Vector,
+    history: &mut Vector,
+    dt: Real,
+    want_energy: bool,
+) -> ContactForce {
+    let sqrt_rd = (r_eff * delta).sqrt();
+    let f_el = c.normal_factor * sqrt_rd * delta;
+    let vn = v_rel.dot(normal);
+    // sqrt(m* k) for both stiffnesses share the factor sqrt(m* sqrt(R* delta)).
+    let root = (m_eff * sqrt_rd).sqrt();
+    let fn_mag = (f_el + c.normal_damping_factor * root * vn).max(0.0);
+    let vt = v_rel - normal * vn;
+    let mut xi = *history;
+    let xn = xi.dot(normal);
+    if xn != 0.0 {
+        let len2 = xi.norm_squared();
+        xi -= normal * xn;
+        let t2 = xi.norm_squared();
+        if t2 > 0.0 {
+            xi *= (len2 / t2).sqrt();
+        }
+    }
+    xi += vt * dt;
+    let kt = c.tangential_factor * sqrt_rd;
+    let damp_t = c.tangential_damping_factor * root;
+    let mut ft = -(xi * kt) - vt * damp_t;
+    let limit = friction * fn_mag;
+    let ft2 = ft.norm_squared();
+    if ft2 > limit * limit {
+        if ft2 > 0.0 {
+            ft *= limit / ft2.sqrt();
+        }
+        xi = if kt > 0.0 { -ft / kt } else { Vector::zeros() };
+    }
+    *history = xi;
+    let energy = if want_energy { 0.4 * f_el * delta + 0.5 * kt * xi.norm_squared() } else { 0.0 };
+    ContactForce { force: ft - normal * fn_mag, energy }
+}

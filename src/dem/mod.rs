@@ -1,0 +1,36 @@
+//! The physics core: rigid multi-sphere bodies, Hertz-Mindlin contacts, walls, the
+//! integrator and the step pipeline. No tokio, no I/O, no MCAP: a world steps in a plain loop.
+//!
+//! - [`shape`]: particle shapes (Z family, rod, sphere, user lists) and their exact mass
+//!   properties;
+//! - [`material`], [`restitution`], [`contact`]: materials, pair coefficients and the
+//!   contact law;
+//! - [`wall`]: planes, disks, cylinders and mould halves with prescribed motion;
+//! - [`world`]: the state (bodies, spheres, walls, contacts, clock);
+//! - [`neighbor`]: cell grid and Verlet list with tangential history;
+//! - [`pipeline`]: one step (velocity Verlet + symplectic rotation), in parallel,
+//!   deterministic;
+//! - [`timestep`]: Rayleigh time and analytic Hertz impact;
+//! - [`pour`]: random packings, settling, packing fraction;
+//! - [`error`]: how a blow-up is reported.
+
+pub mod contact;
+pub mod error;
+pub mod mass;
+pub mod material;
+pub mod neighbor;
+pub mod pipeline;
+pub mod pour;
+pub mod restitution;
+pub mod shape;
+pub mod timestep;
+pub mod wall;
+pub mod world;
+
+pub use error::BlowUp;
+pub use material::{Material, MaterialId, MaterialSet, PairCoeffs};
+pub use pipeline::{EngineStats, Pipeline};
+pub use pour::{pour, settle, CylinderRegion, PourParams, SettleParams};
+pub use shape::{BodyTemplate, Shape, SphereSpec};
+pub use wall::{Wall, WallId, WallMotion, WallShape};
+pub use world::{BodyId, BodyState, SphereId, TemplateId, World, WorldParams};

@@ -1,0 +1,645 @@
+//! One time step, and the scratch it needs.
+//!
+//! Translation is integrated by velocity Verlet (kick-drift-kick): `v += F/m dt/2`,
+//! `x += v dt`, forces at the new positions, `v += F/m dt/2`. Contact damping sees the
+//! half-step velocities, as in LAMMPS `fix nve/sphere` and `fix rigid`. Rotation of
+//! clumps follows the same splitting on the world-frame angular momentum `L`
+//! (`L += tau dt/2` twice per step); the free rotation in between is the symplectic
+//! splitting of Dullweber, Leimkuhler & McLachlan (*J. Chem. Phys.* 107, 1997, 5840; the
+//! NO_SQUISH scheme of Miller et al., *J. Chem. Phys.* 116, 2002, 8649, in quaternion form):
+//! exact rotations about the principal axes in the order x(dt/2) y(dt/2) z(dt) y(dt/2)
+//! x(dt/2). Each sub-rotation conserves `|L|` and the kinetic energy exactly, so a free
+//! asymmetric clump keeps both up to round-off over any number of steps. Plain spheres
+//! (isotropic) need no orientation: `w = L / I`.
+//!
+//! Parallel work is done over fixed-size chunks of pairs, spheres and bodies, and every
+//! sum is taken in a fixed order (pairs in list order, then chunks in order): results are
+//! bitwise identical for any number of threads.
+
+use rayon::prelude::*;
+
+use crate::math::{Real, Rotation, Vector};
+
+use super::contact::hertz_mindlin;
+use super::error::BlowUp;
+use super::material::MaterialId;
+use super::neighbor::{split_by_sphere_chunks, NeighborScratch, SPHERE_CHUNK};
+use super::world::World;
+
+const BODY_CHUNK: usize = 512;
+/// Friction coefficient used for pinned walls (never slides; finite so that `mu * 0 = 0`).
+const PINNED_FRICTION: Real = 1.0e30;
+
+/// The higher sphere's share of a pair contact: force on it and torque about its centre.
+#[derive(Clone, Copy, Debug, Default)]
+struct PairOut {
+    force: Vector,
+    torque: Vector,
+}
+
+/// What the contact loop reads of a sphere, packed so that a partner costs one record
+/// (one bounds check, two cache lines) instead of six arrays: scratch, rewritten at every
+/// drift from the state in [`super::world::SphereSet`].
+#[derive(Clone, Copy, Debug, Default)]
+struct Kin {
+    x: Vector,
+    r: Real,
+    v: Vector,
+    inv_m: Real,
+    w: Vector,
+    material: MaterialId,
+}
+
+impl Kin {
+    fn of(s: &super::world::SphereSet, i: usize) -> Kin {
+        Kin {
+            x: s.position[i],
+            r: s.radius[i],
+            v: s.velocity[i],
+            inv_m: s.inv_body_mass[i],
+            w: s.angular_velocity[i],
+            material: s.material[i],
+        }
+    }
+}
+
+/// Per-wall sums of one chunk of spheres.
+#[derive(Clone, Copy, Debug, Default)]
+struct WallSum {
+    force: Vector,
+    torque: Vector,
+    contacts: u32,
+}
+
+/// What one chunk of the contact loop reports: counts, elastic energy, per-wall sums and
+/// the worst overlaps `(fraction, sphere, other sphere or wall)`.
+#[derive(Clone, Debug, Default)]
+struct ChunkStats {
+    touching: u64,
+    wall_touching: u64,
+    energy: Real,
+    worst: (Real, u32, u32),
+    wall_worst: (Real, u32, u32),
+    walls: Vec<WallSum>,
+}
+
+/// The flags a body loop raises.
+#[derive(Clone, Copy, Debug, Default)]
+struct BodyFlag {
+    non_finite: Option<(u32, &'static str)>,
+    too_far: Option<(u32, Real)>,
+}
+
+/// Counters of a run.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct EngineStats {
+    /// Steps taken by this pipeline.
+    pub steps: u64,
+    /// Neighbour-list builds by this pipeline.
+    pub rebuilds: u64,
+    /// Elastic energy stored in the contacts at the last energy check [J].
+    pub elastic_energy: Real,
+    /// Largest overlap / smaller radius at the last step [-].
+    pub max_overlap: Real,
+}
+
+/// Steps a [`World`]. Holds scratch buffers and the thread pool, nothing that is state.
+pub struct Pipeline {
+    pool: std::sync::Arc<rayon::ThreadPool>,
+    no_walls: Vec<Vector>,
+    neighbor: NeighborScratch,
+    pair_out: Vec<PairOut>,
+    kin: Vec<Kin>,
+    sphere_force: Vec<Vector>,
+    sphere_torque: Vec<Vector>,
+    last_check: Option<(u64, Real, Real)>,
+    /// Counters.
+    pub stats: EngineStats,
+}
+
+impl Pipeline {
+    /// A pipeline running on `threads` threads (0: one per core).
+    pub fn new(threads: usize) -> Pipeline {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap_or_else(|_| rayon::ThreadPoolBuilder::new().build().expect("thread pool"));
+        Pipeline {
+            pool: std::sync::Arc::new(pool),
+            no_walls: Vec::new(),
+            neighbor: NeighborScratch::default(),
+            pair_out: Vec::new(),
+            kin: Vec::new(),
+            sphere_force: Vec::new(),
+            sphere_torque: Vec::new(),
+            last_check: None,
+            stats: EngineStats::default(),
+        }
+    }
+
+    /// Number of worker threads.
+    pub fn threads(&self) -> usize {
+        self.pool.current_num_threads()
+    }
+
+    /// Advances the world by `steps` steps.
+    pub fn run(&mut self, world: &mut World, steps: u64) -> Result<(), BlowUp> {
+        for _ in 0..steps {
+            self.step(world)?;
+        }
+        Ok(())
+    }
+
+    /// Advances the world by one step of [`World::dt`].
+    pub fn step(&mut self, world: &mut World) -> Result<(), BlowUp> {
+        let pool = self.pool.clone();
+        pool.install(|| self.step_inner(world))
+    }
+
+    /// Evaluates forces for the current state without moving anything (fills
+    /// `bodies.force`, `bodies.torque`, wall loads and contact counts).
+    pub fn evaluate_forces(&mut self, world: &mut World) -> Result<(), BlowUp> {
+        let pool = self.pool.clone();
+        let r = pool.install(|| self.forces(world, false, false));
+        world.forces_current = r.is_ok();
+        r
+    }
+
+    fn step_inner(&mut self, world: &mut World) -> Result<(), BlowUp> {
+        if !world.forces_current {
+            self.forces(world, false, false)?;
+            world.forces_current = true;
+        }
+        let dt = world.dt();
+        self.kick_drift(world, dt)?;
+        world.time += dt;
+        world.step += 1;
+        for w in &mut world.walls.walls {
+            w.advance_to(world.time);
+        }
+        let interval = world.params.energy_check_interval;
+        let check = interval > 0 && world.step % interval == 0;
+        self.forces(world, true, check)?;
+        self.stats.steps += 1;
+        if check {
+            self.check_energy(world)?;
+        }
+        Ok(())
+    }
+
+    /// First half kick, drift, and the spheres' new positions, in one pass over chunks of
+    /// bodies (a body's spheres are contiguous, so each chunk owns a range of spheres).
+    /// Returns nothing; raises the blow-up flags of the drift.
+    fn kick_drift(&mut self, world: &mut World, dt: Real) -> Result<(), BlowUp> {
+        let half = 0.5 * dt;
+        let limit = world.params.max_step_displacement * world.min_radius();
+        let nb = world.bodies.len();
+        let offsets: Vec<usize> = (0..nb.div_ceil(BODY_CHUNK))
+            .map(|c| world.bodies.first_sphere[c * BODY_CHUNK] as usize)
+            .chain(std::iter::once(world.spheres.len()))
+            .collect();
+        let s = &mut world.spheres;
+        let sx = split_at(&mut s.position, &offsets);
+        let sv = split_at(&mut s.velocity, &offsets);
+        let sw = split_at(&mut s.angular_velocity, &offsets);
+        let sa = split_at(&mut s.arm, &offsets);
+        self.kin.resize(s.radius.len(), Kin::default());
+        let sk = split_at(&mut self.kin, &offsets);
+        let (local, radius, inv_m, material) = (&s.local, &s.radius, &s.inv_body_mass, &s.material);
+        let b = &mut world.bodies;
+        let (inv_mass, inertia, inv_inertia, force, torque, iso) =
+            (&b.inv_mass, &b.inertia, &b.inv_inertia, &b.force, &b.torque, &b.isotropic);
+        let (first, count) = (&b.first_sphere, &b.sphere_count);
+        let flags: Vec<BodyFlag> = b
+            .position
+            .par_chunks_mut(BODY_CHUNK)
+            .zip(b.velocity.par_chunks_mut(BODY_CHUNK))
+            .zip(b.orientation.par_chunks_mut(BODY_CHUNK))
+            .zip(b.angular_momentum.par_chunks_mut(BODY_CHUNK))
+            .zip(b.angular_velocity.par_chunks_mut(BODY_CHUNK))
+            .zip(sx.into_par_iter().zip(sv).zip(sw).zip(sa).zip(sk))
+            .enumerate()
+            .map(|(c, (((((x, v), q), l), w), ((((px, pv), pw), pa), pk)))| {
+                let mut flag = BodyFlag::default();
+                let base = offsets[c];
+                for k in 0..x.len() {
+                    let i = c * BODY_CHUNK + k;
+                    v[k] += force[i] * (half * inv_mass[i]);
+                    let step = v[k] * dt;
+                    x[k] += step;
+                    l[k] += torque[i] * half;
+                    let s0 = first[i] as usize - base;
+                    let ns = count[i] as usize;
+                    if iso[i] {
+                        w[k] = l[k] * inv_inertia[i].x;
+                    } else {
+                        let (qn, wn) = rotate_free(&q[k], &l[k], &inertia[i], dt);
+                        q[k] = qn;
+                        w[k] = wn;
+                    }
+                    for t in s0..s0 + ns {
+                        let arm = if iso[i] && ns == 1 { local[base + t] } else { q[k] * local[base + t] };
+                        let g = base + t;
+                        pa[t] = arm;
+                        px[t] = x[k] + arm;
+                        pv[t] = v[k] + w[k].cross(&arm);
+                        pw[t] = w[k];
+                        pk[t] = Kin { x: px[t], r: radius[g], v: pv[t], inv_m: inv_m[g], w: w[k], material: material[g] };
+                    }
+                    if flag.non_finite.is_none() {
+                        let bad = if !x[k].iter().all(|c| c.is_finite()) {
+                            Some("position")
+                        } else if !v[k].iter().all(|c| c.is_finite()) {
+                            Some("velocity")
+                        } else if !l[k].iter().all(|c| c.is_finite()) {
+                            Some("angular momentum")
+                        } else {
+                            None
+                        };
+                        if let Some(what) = bad {
+                            flag.non_finite = Some((i as u32, what));
+                        }
+                    }
+                    let d2 = step.norm_squared();
+                    if d2 > limit * limit && flag.too_far.is_none() {
+                        flag.too_far = Some((i as u32, d2.sqrt()));
+                    }
+                }
+                flag
+            })
+            .collect();
+        for f in &flags {
+            if let Some((body, quantity)) = f.non_finite {
+                return Err(BlowUp::NonFinite {
+                    step: world.step + 1,
+                    time: world.time + dt,
+                    body,
+                    quantity,
+                });
+            }
+        }
+        for f in &flags {
+            if let Some((body, distance)) = f.too_far {
+                return Err(BlowUp::StepDisplacement {
+                    step: world.step + 1,
+                    time: world.time + dt,
+                    body,
+                    distance,
+                    limit,
+                    fraction: world.params.max_step_displacement,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Contact forces at the current positions; with `kick`, the second half kick.
+    ///
+    /// One pass over chunks of spheres evaluates every listed pair of the chunk's spheres
+    /// (the lower sphere's share is summed at once, the higher sphere's share is stored per
+    /// pair) and the wall contacts; a second pass over chunks of bodies adds the stored
+    /// shares (through the reverse index, in pair order), sums each body's spheres, adds
+    /// gravity and kicks.
+    fn forces(&mut self, world: &mut World, kick: bool, want_energy: bool) -> Result<(), BlowUp> {
+        let dt = world.dt();
+        let skin = world.skin();
+        if world.contacts.needs_rebuild(&world.spheres, &world.walls, skin) {
+            world.contacts.rebuild(&world.spheres, &world.walls, skin, &mut self.neighbor);
+            self.stats.rebuilds += 1;
+        }
+        let n = world.spheres.len();
+        let np = world.contacts.pair_i.len();
+        self.pair_out.resize(np, PairOut::default());
+        self.sphere_force.resize(n, Vector::zeros());
+        self.sphere_torque.resize(n, Vector::zeros());
+        if !kick || self.kin.len() != n {
+            let sp = &world.spheres;
+            self.kin.clear();
+            self.kin.extend((0..n).map(|i| Kin::of(sp, i)));
+        }
+        let kin = &self.kin;
+        let nw = world.walls.len();
+        if nw == 0 {
+            self.no_walls.resize(n.div_ceil(SPHERE_CHUNK) * SPHERE_CHUNK, Vector::zeros());
+        }
+
+        // 1. Per chunk of spheres: their pairs, then their wall contacts.
+        let mats = &world.materials;
+        let walls = &world.walls.walls;
+        let cs = &mut world.contacts;
+        let start = &cs.start;
+        let pj = &cs.pair_j;
+        let mask = &cs.wall_mask;
+        let hist_pieces = split_by_sphere_chunks(&mut cs.history, start);
+        let out_pieces = split_by_sphere_chunks(&mut self.pair_out, start);
+        let whist: &mut [Vector] = if nw == 0 { &mut self.no_walls } else { &mut cs.wall_history };
+        let wchunk = SPHERE_CHUNK * nw.max(1);
+        let chunk_stats: Vec<ChunkStats> = self
+            .sphere_force
+            .par_chunks_mut(SPHERE_CHUNK)
+            .zip(self.sphere_torque.par_chunks_mut(SPHERE_CHUNK))
+            .zip(whist.par_chunks_mut(wchunk))
+            .zip(hist_pieces.into_par_iter().zip(out_pieces))
+            .enumerate()
+            .map(|(c, (((fs, ts), wh), (hist, out)))| {
+                let mut st = ChunkStats { walls: vec![WallSum::default(); nw], ..ChunkStats::default() };
+                let s0 = c * SPHERE_CHUNK;
+                let base = start[s0] as usize;
+                for k in 0..fs.len() {
+                    let i = s0 + k;
+                    let ki = &kin[i];
+                    let (xi, vi, wi, ri) = (ki.x, ki.v, ki.w, ki.r);
+                    let (inv_mi, mat_i) = (ki.inv_m, ki.material);
+                    let mut f = Vector::zeros();
+                    let mut t = Vector::zeros();
+                    for p in start[i] as usize..start[i + 1] as usize {
+                        let q = p - base;
+                        let kj = &kin[pj[p] as usize];
+                        let d = kj.x - xi;
+                        let d2 = d.norm_squared();
+                        let rj = kj.r;
+                        let rs = ri + rj;
+                        if d2 >= rs * rs {
+                            hist[q] = Vector::zeros();
+                            out[q] = PairOut::default();
+                            continue;
+                        }
+                        // One division gives 1/dist, m* and R*.
+                        let dist = d2.sqrt();
+                        let inv_m_sum = inv_mi + kj.inv_m;
+                        let z = 1.0 / (dist * rs * inv_m_sum);
+                        let nrm = d * (rs * inv_m_sum * z);
+                        let m_eff = dist * rs * z;
+                        let r_eff = ri * rj * inv_m_sum * dist * z;
+                        let delta = rs - dist;
+                        let (li, lj) = (ri - 0.5 * delta, rj - 0.5 * delta);
+                        let v_rel = vi - kj.v + (wi * li + kj.w * lj).cross(&nrm);
+                        let coeffs = mats.pair(mat_i, kj.material);
+                        let cf = hertz_mindlin(
+                            coeffs,
+                            coeffs.friction,
+                            r_eff,
+                            m_eff,
+                            delta,
+                            &nrm,
+                            &v_rel,
+                            &mut hist[q],
+                            dt,
+                            want_energy,
+                        );
+                        let tq = nrm.cross(&cf.force);
+                        f += cf.force;
+                        t += tq * li;
+                        out[q] = PairOut { force: -cf.force, torque: tq * lj };
+                        st.touching += 1;
+                        st.energy += cf.energy;
+                        let r_min = ri.min(rj);
+                        if delta > st.worst.0 * r_min {
+                            st.worst = (delta / r_min, i as u32, pj[p]);
+                        }
+                    }
+                    // A wall's history is non-zero only while touching, and a sphere whose
+                    // mask bit is clear cannot have touched that wall since the last build:
+                    // its entry is already zero.
+                    let bits = mask[i];
+                    if nw > 0 && (bits != 0 || nw > 64) {
+                        for (w, wall) in walls.iter().enumerate() {
+                            if w < 64 && bits & (1 << w) == 0 {
+                                continue;
+                            }
+                            let hw = &mut wh[k * nw + w];
+                            if !wall.active {
+                                *hw = Vector::zeros();
+                                continue;
+                            }
+                            let Some(touch) = wall.touch(&xi, ri) else {
+                                *hw = Vector::zeros();
+                                continue;
+                            };
+                            let lever = touch.normal * (ri - 0.5 * touch.delta);
+                            let v_rel = vi + wi.cross(&lever) - wall.velocity;
+                            let coeffs = mats.pair(mat_i, wall.material);
+                            let mu = if wall.pinned { PINNED_FRICTION } else { coeffs.friction };
+                            let cf = hertz_mindlin(
+                                coeffs,
+                                mu,
+                                touch.radius,
+                                1.0 / inv_mi,
+                                touch.delta,
+                                &touch.normal,
+                                &v_rel,
+                                hw,
+                                dt,
+                                want_energy,
+                            );
+                            f += cf.force;
+                            t += lever.cross(&cf.force);
+                            st.energy += cf.energy;
+                            let ws = &mut st.walls[w];
+                            ws.force -= cf.force;
+                            ws.torque -= (xi + lever - wall.origin).cross(&cf.force);
+                            ws.contacts += 1;
+                            st.wall_touching += 1;
+                            if touch.delta > st.wall_worst.0 * ri {
+                                st.wall_worst = (touch.delta / ri, i as u32, w as u32);
+                            }
+                        }
+                    }
+                    fs[k] = f;
+                    ts[k] = t;
+                }
+                st
+            })
+            .collect();
+        for w in world.walls.walls.iter_mut() {
+            w.force = Vector::zeros();
+            w.torque = Vector::zeros();
+            w.contacts = 0;
+        }
+        let mut total = ChunkStats::default();
+        for st in &chunk_stats {
+            for (w, ws) in st.walls.iter().enumerate() {
+                let wall = &mut world.walls.walls[w];
+                wall.force += ws.force;
+                wall.torque += ws.torque;
+                wall.contacts += ws.contacts;
+            }
+            total.touching += st.touching;
+            total.wall_touching += st.wall_touching;
+            total.energy += st.energy;
+            if st.worst.0 > total.worst.0 {
+                total.worst = st.worst;
+            }
+            if st.wall_worst.0 > total.wall_worst.0 {
+                total.wall_worst = st.wall_worst;
+            }
+        }
+        world.contacts.touching = total.touching;
+        world.contacts.wall_touching = total.wall_touching;
+        if want_energy {
+            self.stats.elastic_energy = total.energy;
+        }
+        self.stats.max_overlap = total.worst.0.max(total.wall_worst.0);
+        let limit = world.params.max_overlap;
+        if self.stats.max_overlap > limit {
+            let sb = &world.spheres.body;
+            let (body, other, fraction) = if total.worst.0 >= total.wall_worst.0 {
+                let (f, i, j) = total.worst;
+                (sb[i as usize], format!("body {}", sb[j as usize]), f)
+            } else {
+                let (f, i, w) = total.wall_worst;
+                (sb[i as usize], format!("wall '{}'", world.walls.walls[w as usize].name), f)
+            };
+            return Err(BlowUp::Overlap {
+                step: world.step,
+                time: world.time,
+                body,
+                other,
+                fraction,
+                limit,
+            });
+        }
+
+        // 2. Per chunk of bodies: add the higher spheres' shares, sum each body's spheres,
+        // add gravity and viscous damping, optionally kick.
+        let half = 0.5 * dt;
+        let g = world.params.gravity;
+        let visc = world.params.viscous_damping;
+        let s = &world.spheres;
+        let (rev_start, rev_pairs) = (&world.contacts.rev_start, &world.contacts.rev_pairs);
+        let pair_out = &self.pair_out;
+        let (sf, st) = (&self.sphere_force, &self.sphere_torque);
+        let b = &mut world.bodies;
+        let (first, count, mass) = (&b.first_sphere, &b.sphere_count, &b.mass);
+        let (q, inv_inertia, inv_mass, iso) =
+            (&b.orientation, &b.inv_inertia, &b.inv_mass, &b.isotropic);
+        b.force
+            .par_chunks_mut(BODY_CHUNK)
+            .zip(b.torque.par_chunks_mut(BODY_CHUNK))
+            .zip(b.velocity.par_chunks_mut(BODY_CHUNK))
+            .zip(b.angular_momentum.par_chunks_mut(BODY_CHUNK))
+            .zip(b.angular_velocity.par_chunks_mut(BODY_CHUNK))
+            .enumerate()
+            .for_each(|(c, ((((f, t), v), l), w))| {
+                for k in 0..f.len() {
+                    let i = c * BODY_CHUNK + k;
+                    let s0 = first[i] as usize;
+                    let mut fb = Vector::zeros();
+                    let mut tb = Vector::zeros();
+                    for sidx in s0..s0 + count[i] as usize {
+                        let mut fs = sf[sidx];
+                        let mut ts = st[sidx];
+                        for &p in &rev_pairs[rev_start[sidx] as usize..rev_start[sidx + 1] as usize]
+                        {
+                            let o = &pair_out[p as usize];
+                            fs += o.force;
+                            ts += o.torque;
+                        }
+                        fb += fs;
+                        tb += ts + s.arm[sidx].cross(&fs);
+                    }
+                    fb += g * mass[i];
+                    if visc > 0.0 {
+                        fb -= v[k] * (visc * mass[i]);
+                        tb -= l[k] * visc;
+                    }
+                    f[k] = fb;
+                    t[k] = tb;
+                    if kick {
+                        v[k] += fb * (half * inv_mass[i]);
+                        l[k] += tb * half;
+                        // Full-step angular velocity from the full-step angular momentum.
+                        w[k] = if iso[i] {
+                            l[k] * inv_inertia[i].x
+                        } else {
+                            q[i] * (q[i].inverse() * l[k]).component_mul(&inv_inertia[i])
+                        };
+                    }
+                }
+            });
+        if kick {
+            // Work done by the walls on the particles during the step.
+            for w in world.walls.walls.iter_mut() {
+                w.work += -w.force.dot(&w.velocity) * dt;
+            }
+        }
+        Ok(())
+    }
+
+    /// Energy balance between two checks: mechanical energy must not rise by more than the
+    /// walls put in (damping, friction and the force clamp only remove energy).
+    fn check_energy(&mut self, world: &World) -> Result<(), BlowUp> {
+        let ke = world.kinetic_energy();
+        let e = ke + world.potential_energy() + self.stats.elastic_energy;
+        let work: Real = world.walls.walls.iter().map(|w| w.work).sum();
+        if let Some((step0, e0, w0)) = self.last_check {
+            let rise = (e - e0) - (work - w0);
+            let scale = ke + self.stats.elastic_energy + (work - w0).abs();
+            let floor = 1e-9 * world.total_mass() * world.params.gravity.norm().max(1.0) * world.min_radius();
+            let allowed = world.params.energy_tolerance * scale + floor;
+            if rise > allowed && rise > 0.0 {
+                let b = &world.bodies;
+                let fastest = (0..b.len())
+                    .max_by(|&x, &y| {
+                        (b.mass[x] * b.velocity[x].norm_squared())
+                            .total_cmp(&(b.mass[y] * b.velocity[y].norm_squared()))
+                    })
+                    .unwrap_or(0) as u32;
+                return Err(BlowUp::EnergyRise {
+                    step: world.step,
+                    time: world.time,
+                    rise,
+                    work: work - w0,
+                    allowed,
+                    interval: world.step - step0,
+                    body: fastest,
+                });
+            }
+        }
+        self.last_check = Some((world.step, e, work));
+        Ok(())
+    }
+}
+
+/// Free rotation of a rigid body over `dt`: returns the new orientation and world angular
+/// velocity. `l` is the world angular momentum (unchanged by free rotation), `inertia` the
+/// principal moments.
+#[inline]
+pub(crate) fn rotate_free(q: &Rotation, l: &Vector, inertia: &Vector, dt: Real) -> (Rotation, Vector) {
+    let mut lb = q.inverse() * l;
+    let mut quat = *q.quaternion();
+    let sub = |axis: usize, h: Real, lb: &mut Vector, quat: &mut nalgebra::Quaternion<Real>| {
+        let theta = h * lb[axis] / inertia[axis];
+        let (s, c) = (0.5 * theta).sin_cos();
+        // q <- q * rot_axis(theta); lb <- rot_axis(-theta) lb.
+        let mut r = nalgebra::Quaternion::new(c, 0.0, 0.0, 0.0);
+        r[axis] = s; // Quaternion indexing: [i, j, k, w]
+        *quat *= r;
+        // sin and cos of the full angle from those of the half angle.
+        let (st, ct) = (2.0 * s * c, c * c - s * s);
+        let (a, b) = ((axis + 1) % 3, (axis + 2) % 3);
+        let (ua, ub) = (lb[a], lb[b]);
+        lb[a] = ct * ua + st * ub;
+        lb[b] = -st * ua + ct * ub;
+    };
+    sub(0, 0.5 * dt, &mut lb, &mut quat);
+    sub(1, 0.5 * dt, &mut lb, &mut quat);
+    sub(2, dt, &mut lb, &mut quat);
+    sub(1, 0.5 * dt, &mut lb, &mut quat);
+    sub(0, 0.5 * dt, &mut lb, &mut quat);
+    let qn = Rotation::new_normalize(quat);
+    let w = qn * lb.component_div(inertia);
+    (qn, w)
+}
+
+/// Splits `data` at the given ascending offsets (the first is 0, the last `data.len()`)
+/// into consecutive mutable pieces.
+fn split_at<'a, T>(mut data: &'a mut [T], offsets: &[usize]) -> Vec<&'a mut [T]> {
+    let mut out = Vec::with_capacity(offsets.len());
+    for w in offsets.windows(2) {
+        let (head, tail) = data.split_at_mut(w[1] - w[0]);
+        out.push(head);
+        data = tail;
+    }
+    out
+}

@@ -1,0 +1,406 @@
+//! The world: everything that is state (bodies, spheres, walls, materials, contacts with their
+//! history, clock, parameters). The [`super::pipeline::Pipeline`] holds only scratch.
+//!
+//! Every particle is a rigid *body* made of one or more *spheres*. Hot per-body and per-sphere
+//! data are struct-of-arrays ([`BodySet`], [`SphereSet`]). A body's spheres are contiguous
+//! and are stored in its principal frame (`local` offsets from the centre of mass), so the
+//! inertia tensor is diagonal in the body frame.
+
+use crate::math::{Real, Rotation, Vector};
+
+use super::material::{Material, MaterialError, MaterialId, MaterialSet};
+use super::neighbor::ContactSet;
+use super::shape::BodyTemplate;
+use super::timestep;
+use super::wall::{Wall, WallId, WallSet};
+
+/// Index of a body (a particle: a clump or a single sphere).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct BodyId(pub u32);
+
+/// Index of a sphere (a contact primitive; belongs to one body).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct SphereId(pub u32);
+
+/// Index of a body template (a shape with its mass properties).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct TemplateId(pub u32);
+
+/// Rigid bodies, struct-of-arrays.
+#[derive(Clone, Debug, Default)]
+pub struct BodySet {
+    /// Centre of mass [m].
+    pub position: Vec<Vector>,
+    /// Velocity of the centre of mass [m/s].
+    pub velocity: Vec<Vector>,
+    /// Orientation, body (principal) frame to world frame.
+    pub orientation: Vec<Rotation>,
+    /// Angular momentum about the centre of mass, world frame [kg m^2/s].
+    pub angular_momentum: Vec<Vector>,
+    /// Angular velocity, world frame [rad/s].
+    pub angular_velocity: Vec<Vector>,
+    /// Mass [kg].
+    pub mass: Vec<Real>,
+    /// Principal moments of inertia [kg m^2].
+    pub inertia: Vec<Vector>,
+    /// Inverse mass [1/kg] (derived from `mass`; the integrator multiplies, never divides).
+    pub inv_mass: Vec<Real>,
+    /// Inverse principal moments [1/(kg m^2)] (derived from `inertia`).
+    pub inv_inertia: Vec<Vector>,
+    /// Total force at the last evaluation, gravity included [N].
+    pub force: Vec<Vector>,
+    /// Total torque about the centre of mass at the last evaluation [N m].
+    pub torque: Vec<Vector>,
+    /// First sphere of the body.
+    pub first_sphere: Vec<u32>,
+    /// Number of spheres.
+    pub sphere_count: Vec<u32>,
+    /// Template the body was made from.
+    pub template: Vec<TemplateId>,
+    /// Whether the inertia is isotropic (a plain sphere: no orientation integration needed).
+    pub isotropic: Vec<bool>,
+}
+
+impl BodySet {
+    /// Number of bodies.
+    pub fn len(&self) -> usize {
+        self.position.len()
+    }
+
+    /// Whether there are no bodies.
+    pub fn is_empty(&self) -> bool {
+        self.position.is_empty()
+    }
+}
+
+/// Spheres, struct-of-arrays. Positions and velocities are derived from the owning body at
+/// every drift; they are kept here so that the contact loop reads sphere data only.
+#[derive(Clone, Debug, Default)]
+pub struct SphereSet {
+    /// Centre [m].
+    pub position: Vec<Vector>,
+    /// Velocity of the centre [m/s].
+    pub velocity: Vec<Vector>,
+    /// Angular velocity (the body's) [rad/s].
+    pub angular_velocity: Vec<Vector>,
+    /// Radius [m].
+    pub radius: Vec<Real>,
+    /// Inverse mass of the owning body [1/kg] (the contact's effective mass uses the body mass).
+    pub inv_body_mass: Vec<Real>,
+    /// Owning body.
+    pub body: Vec<u32>,
+    /// Contact material.
+    pub material: Vec<MaterialId>,
+    /// Centre relative to the body's centre of mass, body frame [m].
+    pub local: Vec<Vector>,
+    /// Centre relative to the body's centre of mass, world frame [m].
+    pub arm: Vec<Vector>,
+}
+
+impl SphereSet {
+    /// Number of spheres.
+    pub fn len(&self) -> usize {
+        self.position.len()
+    }
+
+    /// Whether there are no spheres.
+    pub fn is_empty(&self) -> bool {
+        self.position.is_empty()
+    }
+}
+
+/// Parameters of the integration and of the blow-up guards.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WorldParams {
+    /// Gravitational acceleration [m/s^2] (default: (0, 0, -9.81)).
+    pub gravity: Vector,
+    /// Time step [s]; 0 means "computed": `rayleigh_fraction` times the Rayleigh time of the
+    /// smallest sphere (default: 0).
+    pub dt: Real,
+    /// Fraction of the Rayleigh time used when `dt` is computed [-] (default: 0.2, the EDEM
+    /// rule for coordination >= 4; see [`super::timestep`]).
+    pub rayleigh_fraction: Real,
+    /// Neighbour-list skin [m]; 0 means 0.2 times the smallest sphere diameter (default: 0).
+    pub skin: Real,
+    /// Largest allowed overlap as a fraction of the smaller radius [-] (default: 0.2).
+    pub max_overlap: Real,
+    /// Largest allowed displacement of a body in one step, as a fraction of the smallest
+    /// sphere radius [-] (default: 0.25).
+    pub max_step_displacement: Real,
+    /// Steps between two energy-balance checks; 0 disables them (default: 200).
+    pub energy_check_interval: u64,
+    /// Energy may rise between two checks, beyond the work the walls did, by at most this
+    /// fraction of the kinetic plus elastic energy (default: 0.1).
+    pub energy_tolerance: Real,
+    /// Viscous damping rate applied to every body, `a -= c v`, `dw/dt -= c w` [1/s]
+    /// (default: 0; used only to settle packings quickly).
+    pub viscous_damping: Real,
+}
+
+impl Default for WorldParams {
+    fn default() -> Self {
+        WorldParams {
+            gravity: Vector::new(0.0, 0.0, -9.81),
+            dt: 0.0,
+            rayleigh_fraction: 0.2,
+            skin: 0.0,
+            max_overlap: 0.2,
+            max_step_displacement: 0.25,
+            energy_check_interval: 200,
+            energy_tolerance: 0.1,
+            viscous_damping: 0.0,
+        }
+    }
+}
+
+/// Initial kinematic state of a new body.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BodyState {
+    /// Centre of mass [m].
+    pub position: Vector,
+    /// Orientation (body frame to world).
+    pub orientation: Rotation,
+    /// Velocity [m/s].
+    pub velocity: Vector,
+    /// Angular velocity, world frame [rad/s].
+    pub angular_velocity: Vector,
+}
+
+impl BodyState {
+    /// At rest at `position` with the template's orientation.
+    pub fn at(position: Vector) -> BodyState {
+        BodyState {
+            position,
+            orientation: Rotation::identity(),
+            velocity: Vector::zeros(),
+            angular_velocity: Vector::zeros(),
+        }
+    }
+}
+
+/// The simulated world.
+#[derive(Clone, Debug, Default)]
+pub struct World {
+    /// Integration parameters and guards.
+    pub params: WorldParams,
+    /// Materials and their pair coefficients.
+    pub materials: MaterialSet,
+    /// Shapes bodies are made from.
+    pub templates: Vec<BodyTemplate>,
+    /// The bodies.
+    pub bodies: BodySet,
+    /// The spheres of all bodies.
+    pub spheres: SphereSet,
+    /// Walls and fixtures.
+    pub walls: WallSet,
+    /// Contact list with tangential history.
+    pub contacts: ContactSet,
+    /// Simulation time [s].
+    pub time: Real,
+    /// Steps taken.
+    pub step: u64,
+    /// Whether `force`/`torque` of the bodies are those of the current state.
+    pub(crate) forces_current: bool,
+}
+
+impl World {
+    /// An empty world with the given parameters.
+    pub fn new(params: WorldParams) -> World {
+        World { params, ..World::default() }
+    }
+
+    /// Adds a material.
+    pub fn add_material(&mut self, material: Material) -> Result<MaterialId, MaterialError> {
+        self.materials.add(material)
+    }
+
+    /// Adds a body template.
+    pub fn add_template(&mut self, template: BodyTemplate) -> TemplateId {
+        self.templates.push(template);
+        TemplateId((self.templates.len() - 1) as u32)
+    }
+
+    /// Adds a wall.
+    pub fn add_wall(&mut self, wall: Wall) -> WallId {
+        self.forces_current = false;
+        self.contacts.invalidate();
+        self.walls.add(wall)
+    }
+
+    /// Adds a body made from `template` with all its spheres of `material`.
+    pub fn add_body(
+        &mut self,
+        template: TemplateId,
+        material: MaterialId,
+        state: BodyState,
+    ) -> BodyId {
+        let t = &self.templates[template.0 as usize];
+        let id = self.bodies.len() as u32;
+        let b = &mut self.bodies;
+        let q = state.orientation;
+        let inertia = t.principal_inertia;
+        // World angular momentum L = R I R^T w.
+        let w_body = q.inverse() * state.angular_velocity;
+        let l = q * inertia.component_mul(&w_body);
+        let isotropic = t.spheres.len() == 1
+            || ((inertia.x - inertia.y).abs() <= 1e-12 * inertia.x
+                && (inertia.y - inertia.z).abs() <= 1e-12 * inertia.x);
+        b.position.push(state.position);
+        b.velocity.push(state.velocity);
+        b.orientation.push(q);
+        b.angular_momentum.push(l);
+        b.angular_velocity.push(state.angular_velocity);
+        b.mass.push(t.mass);
+        b.inertia.push(inertia);
+        b.inv_mass.push(1.0 / t.mass);
+        b.inv_inertia.push(inertia.map(|x| 1.0 / x));
+        b.force.push(Vector::zeros());
+        b.torque.push(Vector::zeros());
+        b.first_sphere.push(self.spheres.len() as u32);
+        b.sphere_count.push(t.spheres.len() as u32);
+        b.template.push(template);
+        b.isotropic.push(isotropic);
+        let s = &mut self.spheres;
+        for sp in &t.spheres {
+            let arm = q * sp.centre;
+            s.position.push(state.position + arm);
+            s.velocity.push(state.velocity + state.angular_velocity.cross(&arm));
+            s.angular_velocity.push(state.angular_velocity);
+            s.radius.push(sp.radius);
+            s.inv_body_mass.push(1.0 / t.mass);
+            s.body.push(id);
+            s.material.push(material);
+            s.local.push(sp.centre);
+            s.arm.push(arm);
+        }
+        self.forces_current = false;
+        self.contacts.invalidate();
+        BodyId(id)
+    }
+
+    /// Smallest sphere radius [m] (infinite when there are none).
+    pub fn min_radius(&self) -> Real {
+        self.spheres.radius.iter().copied().fold(Real::INFINITY, Real::min)
+    }
+
+    /// Largest sphere radius [m] (0 when there are none).
+    pub fn max_radius(&self) -> Real {
+        self.spheres.radius.iter().copied().fold(0.0, Real::max)
+    }
+
+    /// The neighbour skin in use [m].
+    pub fn skin(&self) -> Real {
+        if self.params.skin > 0.0 {
+            self.params.skin
+        } else {
+            0.4 * self.min_radius()
+        }
+    }
+
+    /// The time step in use [s]: `params.dt`, or the Rayleigh fraction of the smallest
+    /// sphere's Rayleigh time.
+    pub fn dt(&self) -> Real {
+        if self.params.dt > 0.0 {
+            return self.params.dt;
+        }
+        self.params.rayleigh_fraction * self.rayleigh_time()
+    }
+
+    /// The smallest Rayleigh time over all spheres [s] (see [`timestep::rayleigh_time`]).
+    pub fn rayleigh_time(&self) -> Real {
+        let mut best = Real::INFINITY;
+        for (r, m) in self.spheres.radius.iter().zip(&self.spheres.material) {
+            let mat = self.materials.get(*m);
+            best = best.min(timestep::rayleigh_time(*r, mat));
+        }
+        best
+    }
+
+    /// Translational plus rotational kinetic energy of all bodies [J].
+    pub fn kinetic_energy(&self) -> Real {
+        let b = &self.bodies;
+        let mut e = 0.0;
+        for i in 0..b.len() {
+            e += 0.5 * b.mass[i] * b.velocity[i].norm_squared();
+            e += 0.5 * b.angular_momentum[i].dot(&b.angular_velocity[i]);
+        }
+        e
+    }
+
+    /// Gravitational potential energy, zero at the origin [J].
+    pub fn potential_energy(&self) -> Real {
+        let g = self.params.gravity;
+        let b = &self.bodies;
+        (0..b.len()).map(|i| -b.mass[i] * g.dot(&b.position[i])).sum()
+    }
+
+    /// Total mass of all bodies [kg].
+    pub fn total_mass(&self) -> Real {
+        self.bodies.mass.iter().sum()
+    }
+
+    /// A 64-bit FNV-1a hash of the bits of every body's position, velocity, orientation and
+    /// angular momentum: equal hashes mean identical states.
+    pub fn state_hash(&self) -> u64 {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        let mut eat = |x: Real| {
+            for byte in x.to_bits().to_le_bytes() {
+                h ^= byte as u64;
+                h = h.wrapping_mul(0x0000_0100_0000_01b3);
+            }
+        };
+        let b = &self.bodies;
+        for i in 0..b.len() {
+            for k in 0..3 {
+                eat(b.position[i][k]);
+                eat(b.velocity[i][k]);
+                eat(b.angular_momentum[i][k]);
+            }
+            let q = b.orientation[i].quaternion();
+            for c in [q.w, q.i, q.j, q.k] {
+                eat(c);
+            }
+        }
+        h
+    }
+
+    /// The body a sphere belongs to.
+    pub fn body_of(&self, sphere: SphereId) -> BodyId {
+        BodyId(self.spheres.body[sphere.0 as usize])
+    }
+
+    /// Marks forces as stale (after an external change of positions or velocities).
+    pub fn touch(&mut self) {
+        self.forces_current = false;
+    }
+
+    /// Moves a body rigidly to a new state (keeps its contacts' history).
+    pub fn set_body_state(&mut self, body: BodyId, state: BodyState) {
+        let i = body.0 as usize;
+        let b = &mut self.bodies;
+        b.position[i] = state.position;
+        b.orientation[i] = state.orientation;
+        b.velocity[i] = state.velocity;
+        let w_body = state.orientation.inverse() * state.angular_velocity;
+        b.angular_momentum[i] = state.orientation * b.inertia[i].component_mul(&w_body);
+        b.angular_velocity[i] = state.angular_velocity;
+        let first = b.first_sphere[i] as usize;
+        let n = b.sphere_count[i] as usize;
+        for s in first..first + n {
+            let arm = state.orientation * self.spheres.local[s];
+            self.spheres.arm[s] = arm;
+            self.spheres.position[s] = state.position + arm;
+            self.spheres.velocity[s] = state.velocity + state.angular_velocity.cross(&arm);
+            self.spheres.angular_velocity[s] = state.angular_velocity;
+        }
+        self.forces_current = false;
+    }
+}
+
+impl World {
+    /// Declares `bodies.force`/`torque` to be those of the current state (after restoring
+    /// them from a snapshot), so the next step does not re-evaluate them.
+    pub fn mark_forces_current(&mut self) {
+        self.forces_current = true;
+    }
+}

@@ -1,0 +1,5 @@
+pub mod cli;
+pub mod dem;
+pub mod math;
+pub mod scene;
+pub mod units;
