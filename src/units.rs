@@ -59,9 +59,14 @@ impl Dimension {
     pub fn units(self) -> &'static [(&'static str, Real)] {
         use std::f64::consts::PI;
         match self {
-            Dimension::Length => {
-                &[("m", 1.0), ("cm", 1e-2), ("mm", 1e-3), ("um", 1e-6), ("\u{b5}m", 1e-6), ("nm", 1e-9)]
-            }
+            Dimension::Length => &[
+                ("m", 1.0),
+                ("cm", 1e-2),
+                ("mm", 1e-3),
+                ("um", 1e-6),
+                ("\u{b5}m", 1e-6),
+                ("nm", 1e-9),
+            ],
             Dimension::Time => &[
                 ("s", 1.0),
                 ("ms", 1e-3),
@@ -79,15 +84,32 @@ impl Dimension {
                 ("mm/min", 1e-3 / 60.0),
                 ("m/min", 1.0 / 60.0),
             ],
-            Dimension::Acceleration => {
-                &[("m/s^2", 1.0), ("m/s2", 1.0), ("mm/s^2", 1e-3), ("g", STANDARD_GRAVITY)]
-            }
+            Dimension::Acceleration => &[
+                ("m/s^2", 1.0),
+                ("m/s2", 1.0),
+                ("mm/s^2", 1e-3),
+                ("g", STANDARD_GRAVITY),
+            ],
             Dimension::Frequency => &[("Hz", 1.0), ("kHz", 1e3), ("1/s", 1.0)],
-            Dimension::Angle => &[("rad", 1.0), ("mrad", 1e-3), ("deg", PI / 180.0), ("\u{b0}", PI / 180.0)],
-            Dimension::AngularVelocity => {
-                &[("rad/s", 1.0), ("deg/s", PI / 180.0), ("rpm", 2.0 * PI / 60.0), ("rev/s", 2.0 * PI)]
-            }
-            Dimension::Mass => &[("kg", 1.0), ("g", 1e-3), ("mg", 1e-6), ("ug", 1e-9), ("\u{b5}g", 1e-9)],
+            Dimension::Angle => &[
+                ("rad", 1.0),
+                ("mrad", 1e-3),
+                ("deg", PI / 180.0),
+                ("\u{b0}", PI / 180.0),
+            ],
+            Dimension::AngularVelocity => &[
+                ("rad/s", 1.0),
+                ("deg/s", PI / 180.0),
+                ("rpm", 2.0 * PI / 60.0),
+                ("rev/s", 2.0 * PI),
+            ],
+            Dimension::Mass => &[
+                ("kg", 1.0),
+                ("g", 1e-3),
+                ("mg", 1e-6),
+                ("ug", 1e-9),
+                ("\u{b5}g", 1e-9),
+            ],
             Dimension::Density => &[
                 ("kg/m^3", 1.0),
                 ("kg/m3", 1.0),
@@ -151,8 +173,12 @@ impl Dimension {
     /// The accepted units, comma separated, for messages. The micro sign spellings are
     /// left out (they are accepted, and the ASCII `u` spelling is listed).
     pub fn allowed(self) -> String {
-        let names: Vec<&str> =
-            self.units().iter().map(|u| u.0).filter(|u| !u.starts_with(MICRO)).collect();
+        let names: Vec<&str> = self
+            .units()
+            .iter()
+            .map(|u| u.0)
+            .filter(|u| !u.starts_with(MICRO))
+            .collect();
         names.join(", ")
     }
 
@@ -232,21 +258,49 @@ pub fn parse(text: &str, dimension: Dimension) -> Result<Real, UnitError> {
     if t.is_empty() {
         return Err(UnitError::Empty { dimension });
     }
-    let (number, unit) = split_number(t).ok_or_else(|| UnitError::BadNumber {
+    let (text_number, number, unit) = split_number(t).ok_or_else(|| UnitError::BadNumber {
         text: t.to_string(),
         dimension,
     })?;
     if !number.is_finite() {
-        return Err(UnitError::NonFinite { text: t.to_string() });
+        return Err(UnitError::NonFinite {
+            text: t.to_string(),
+        });
     }
     let unit = unit.trim();
     if unit.is_empty() {
-        return Err(UnitError::MissingUnit { text: t.to_string(), dimension });
+        return Err(UnitError::MissingUnit {
+            text: t.to_string(),
+            dimension,
+        });
     }
     let factor = dimension
         .factor(unit)
-        .ok_or_else(|| UnitError::UnknownUnit { unit: unit.to_string(), dimension })?;
-    Ok(number * factor)
+        .ok_or_else(|| UnitError::UnknownUnit {
+            unit: unit.to_string(),
+            dimension,
+        })?;
+    Ok(scale(text_number, number, factor))
+}
+
+/// The number written as `text` (whose value is `x`) times `factor`. For a power-of-ten
+/// factor (`mm`, `us`, `MPa`) the decimal exponent is shifted in the text and the text parsed
+/// again, so that "5.1 mm" is the double nearest to 0.0051 (`5.1 * 1e-3` and `5.1 / 1000`
+/// are not); other factors (`deg`, `mm/min`, `g`) multiply.
+fn scale(text: &str, x: Real, factor: Real) -> Real {
+    let k = factor.log10().round();
+    if (10f64.powi(k as i32) / factor - 1.0).abs() < 1e-12 {
+        let (mantissa, exponent) = match text.find(['e', 'E']) {
+            Some(i) => (&text[..i], text[i + 1..].parse::<i32>().ok()),
+            None => (text, Some(0)),
+        };
+        if let Some(e) = exponent {
+            if let Ok(y) = format!("{mantissa}e{}", e + k as i32).parse::<Real>() {
+                return y;
+            }
+        }
+    }
+    x * factor
 }
 
 /// Parses a vector written as three numbers and one unit, `"0 0 -1 g"` (commas allowed as
@@ -263,7 +317,7 @@ pub fn parse_vector(text: &str, dimension: Dimension) -> Result<Vector, UnitErro
     let (last_number, unit) = match last.parse::<Real>() {
         Ok(_) => (None, ""),
         Err(_) => match split_number(last) {
-            Some((x, u)) if !u.is_empty() => (Some(x), u),
+            Some((n, x, u)) if !u.is_empty() => (Some((n, x)), u),
             _ => (None, last),
         },
     };
@@ -272,40 +326,58 @@ pub fn parse_vector(text: &str, dimension: Dimension) -> Result<Vector, UnitErro
     }
     let mut values = Vec::with_capacity(3);
     for tok in &tokens {
-        let x = tok
-            .parse::<Real>()
-            .map_err(|_| UnitError::BadNumber { text: t.to_string(), dimension })?;
-        values.push(x);
+        let x = tok.parse::<Real>().map_err(|_| UnitError::BadNumber {
+            text: t.to_string(),
+            dimension,
+        })?;
+        values.push((*tok, x));
     }
     values.extend(last_number);
     if values.len() != 3 {
-        return Err(UnitError::VectorLength { text: t.to_string(), count: values.len(), dimension });
+        return Err(UnitError::VectorLength {
+            text: t.to_string(),
+            count: values.len(),
+            dimension,
+        });
     }
-    if values.iter().any(|x| !x.is_finite()) {
-        return Err(UnitError::NonFinite { text: t.to_string() });
+    if values.iter().any(|(_, x)| !x.is_finite()) {
+        return Err(UnitError::NonFinite {
+            text: t.to_string(),
+        });
     }
     if unit.is_empty() {
-        return Err(UnitError::MissingUnit { text: t.to_string(), dimension });
+        return Err(UnitError::MissingUnit {
+            text: t.to_string(),
+            dimension,
+        });
     }
     let factor = dimension
         .factor(unit)
-        .ok_or_else(|| UnitError::UnknownUnit { unit: unit.to_string(), dimension })?;
-    Ok(Vector::new(values[0], values[1], values[2]) * factor)
+        .ok_or_else(|| UnitError::UnknownUnit {
+            unit: unit.to_string(),
+            dimension,
+        })?;
+    let c = |k: usize| scale(values[k].0, values[k].1, factor);
+    Ok(Vector::new(c(0), c(1), c(2)))
 }
 
-/// Splits off the longest leading number: `"1.5e-3m"` -> `(1.5e-3, "m")`; `None` if the
-/// text does not start with one. Words that Rust reads as numbers (`inf`, `NaN`) count as
-/// numbers here and are rejected as non-finite by the callers.
-fn split_number(t: &str) -> Option<(Real, &str)> {
+/// Splits off the longest leading number: `"1.5e-3m"` -> `("1.5e-3", 1.5e-3, "m")`; `None`
+/// if the text does not start with one. Words that Rust reads as numbers (`inf`, `NaN`)
+/// count as numbers here and are rejected as non-finite by the callers.
+fn split_number(t: &str) -> Option<(&str, Real, &str)> {
     if let Some((head, tail)) = t.split_once(char::is_whitespace) {
         if let Ok(x) = head.parse::<Real>() {
-            return Some((x, tail));
+            return Some((head, x, tail));
         }
     }
     let mut best = None;
-    for (i, _) in t.char_indices().skip(1).chain(std::iter::once((t.len(), ' '))) {
+    for (i, _) in t
+        .char_indices()
+        .skip(1)
+        .chain(std::iter::once((t.len(), ' ')))
+    {
         if let Ok(x) = t[..i].parse::<Real>() {
-            best = Some((x, &t[i..]));
+            best = Some((&t[..i], x, &t[i..]));
         }
     }
     best
@@ -335,7 +407,11 @@ mod tests {
             ("20 Hz", Dimension::Frequency, 20.0),
             ("50 1/s", Dimension::Frequency, 50.0),
             ("180 deg", Dimension::Angle, std::f64::consts::PI),
-            ("60 rpm", Dimension::AngularVelocity, 2.0 * std::f64::consts::PI),
+            (
+                "60 rpm",
+                Dimension::AngularVelocity,
+                2.0 * std::f64::consts::PI,
+            ),
             ("29.6 mg", Dimension::Mass, 29.6e-6),
             ("1.17 g/cm^3", Dimension::Density, 1170.0),
             ("10 MPa", Dimension::Pressure, 1e7),
@@ -368,11 +444,26 @@ mod tests {
         for dim in all {
             assert_eq!(dim.factor(dim.si_unit()), Some(1.0), "{dim:?}");
             for (unit, factor) in dim.units() {
-                assert_eq!(parse(&format!("2 {unit}"), dim).unwrap(), 2.0 * factor, "{unit}");
+                let got = parse(&format!("2 {unit}"), dim).unwrap();
+                assert!(close(got, 2.0 * factor), "{unit}");
             }
             // The example in messages is itself valid.
             assert!(parse(dim.example(), dim).is_ok(), "{dim:?}");
         }
+    }
+
+    #[test]
+    fn decimal_prefixes_round_like_the_decimal_number() {
+        assert_eq!(parse("5.1 mm", Dimension::Length).unwrap(), 0.0051);
+        assert_eq!(parse("1.3 mm", Dimension::Length).unwrap(), 0.0013);
+        assert_eq!(parse("5 us", Dimension::Time).unwrap(), 5e-6);
+        assert_eq!(parse("1.2e-1 mm", Dimension::Length).unwrap(), 1.2e-4);
+        assert_eq!(parse("1e3 MPa", Dimension::Pressure).unwrap(), 1e9);
+        assert_eq!(parse("0.3 ms", Dimension::Time).unwrap(), 3e-4);
+        assert_eq!(
+            parse_vector("0 0 -5.1 mm", Dimension::Length).unwrap().z,
+            -0.0051
+        );
     }
 
     #[test]
@@ -395,8 +486,14 @@ mod tests {
             msg("fast", Dimension::Velocity),
             "`fast` is not a number and a unit; expected a velocity such as \"0.05 m/s\""
         );
-        assert_eq!(msg("  ", Dimension::Angle), "empty value; expected an angle such as \"20 deg\"");
-        assert_eq!(msg("inf Pa", Dimension::Pressure), "`inf Pa` is not a finite number");
+        assert_eq!(
+            msg("  ", Dimension::Angle),
+            "empty value; expected an angle such as \"20 deg\""
+        );
+        assert_eq!(
+            msg("inf Pa", Dimension::Pressure),
+            "`inf Pa` is not a finite number"
+        );
         // Units are case-sensitive: a millimetre is not a megametre.
         assert!(parse("1 MM", Dimension::Length).is_err());
     }
@@ -410,7 +507,10 @@ mod tests {
         let v = parse_vector("0 0 -50mm/s", Dimension::Velocity).unwrap();
         assert!((v.z + 0.05).abs() < 1e-15);
         let msg = |t: &str| parse_vector(t, Dimension::Length).unwrap_err().to_string();
-        assert_eq!(msg("1 2 mm"), "`1 2 mm` has 2 numbers; a vector needs 3, e.g. \"0 0 1.3 mm\"");
+        assert_eq!(
+            msg("1 2 mm"),
+            "`1 2 mm` has 2 numbers; a vector needs 3, e.g. \"0 0 1.3 mm\""
+        );
         assert_eq!(
             msg("1 2 3"),
             "`1 2 3` has no unit; write a length as a bare number in m or with one of the \

@@ -8,6 +8,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 pub mod bench;
+pub mod sim;
 
 /// granlab: a virtual materials-testing lab for granular matter.
 #[derive(Debug, Parser)]
@@ -23,6 +24,8 @@ pub struct Cli {
 pub enum Command {
     /// Time the DEM core on a built-in benchmark scene.
     Bench(bench::BenchArgs),
+    /// Run a scene file (default: the built-in mould pour) and write its CSV outputs.
+    Sim(sim::SimArgs),
 }
 
 /// How a subcommand failed, which decides the exit code.
@@ -54,6 +57,7 @@ pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Bench(args) => bench::run(&args),
+        Command::Sim(args) => sim::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -39,8 +39,10 @@ pub struct ContactSet {
     pub(crate) history: Vec<Vector>,
     /// CSR offsets of the pairs where a sphere is the higher index.
     pub(crate) rev_start: Vec<u32>,
-    /// Pair indices, grouped by their higher sphere.
-    pub(crate) rev_pairs: Vec<u32>,
+    /// For each pair, its slot in the grouping by higher sphere: the pairs of sphere `j` as
+    /// the higher index occupy slots `rev_start[j]..rev_start[j + 1]`, in pair order. A
+    /// permutation of `0..pairs`.
+    pub(crate) rev_slot: Vec<u32>,
     /// Per sphere, bit w set when wall w (w < 64) is within the skin; walls >= 64 are
     /// always checked.
     pub(crate) wall_mask: Vec<u64>,
@@ -165,9 +167,9 @@ impl ContactSet {
             rev_start[s + 1] += rev_start[s];
         }
         let mut fill = rev_start.clone();
-        let mut rev_pairs = vec![0u32; new_j.len()];
+        let mut rev_slot = vec![0u32; new_j.len()];
         for (k, &j) in new_j.iter().enumerate() {
-            rev_pairs[fill[j as usize] as usize] = k as u32;
+            rev_slot[k] = fill[j as usize];
             fill[j as usize] += 1;
         }
         // Wall masks, and the wall history re-laid out if the number of walls changed.
@@ -205,7 +207,7 @@ impl ContactSet {
         self.pair_j = new_j;
         self.history = new_hist;
         self.rev_start = rev_start;
-        self.rev_pairs = rev_pairs;
+        self.rev_slot = rev_slot;
         self.wall_mask = mask;
         self.ref_position.clone_from(&spheres.position);
         self.ref_wall = walls.walls.iter().map(|w| w.origin).collect();

@@ -37,29 +37,67 @@ struct PairOut {
     torque: Vector,
 }
 
-/// What the contact loop reads of a sphere, packed so that a partner costs one record
-/// (one bounds check, two cache lines) instead of six arrays: scratch, rewritten at every
-/// drift from the state in [`super::world::SphereSet`].
+/// What the contact loop reads of a sphere, packed so that a partner costs one or two
+/// records instead of six arrays: the geometry (32 bytes, read for every listed pair) and,
+/// for pairs that touch, the kinematics (one 64-byte cache line). Scratch, rewritten at
+/// every drift from the state in [`super::world::SphereSet`].
 #[derive(Clone, Copy, Debug, Default)]
-struct Kin {
+struct Geo {
     x: Vector,
     r: Real,
+}
+
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(align(64))]
+struct Kin {
     v: Vector,
-    inv_m: Real,
     w: Vector,
+    inv_m: Real,
     material: MaterialId,
 }
 
 impl Kin {
-    fn of(s: &super::world::SphereSet, i: usize) -> Kin {
-        Kin {
-            x: s.position[i],
-            r: s.radius[i],
-            v: s.velocity[i],
-            inv_m: s.inv_body_mass[i],
-            w: s.angular_velocity[i],
-            material: s.material[i],
-        }
+    fn of(world: &World, i: usize) -> (Geo, Kin) {
+        let s = &world.spheres;
+        let id = super::world::SphereId(i as u32);
+        (
+            Geo { x: s.position[i], r: s.radius[i] },
+            Kin {
+                v: world.sphere_velocity(id),
+                w: world.sphere_angular_velocity(id),
+                inv_m: s.inv_body_mass[i],
+                material: s.material[i],
+            },
+        )
+    }
+}
+
+/// A pointer through which disjoint slots of a slice are written from several threads.
+/// Sound because every slot index written is taken from a permutation (each slot has
+/// exactly one writer) and the slice outlives the parallel loop.
+#[derive(Clone, Copy)]
+struct SlotWriter<T> {
+    ptr: *mut T,
+    len: usize,
+}
+
+// SAFETY: see the type's doc: writes go to disjoint slots only.
+unsafe impl<T: Send> Send for SlotWriter<T> {}
+// SAFETY: as above.
+unsafe impl<T: Send> Sync for SlotWriter<T> {}
+
+impl<T> SlotWriter<T> {
+    fn new(data: &mut [T]) -> SlotWriter<T> {
+        SlotWriter { ptr: data.as_mut_ptr(), len: data.len() }
+    }
+
+    /// Writes `value` at `slot`. The caller guarantees no other thread writes `slot` during
+    /// the loop; the bound is checked.
+    #[inline(always)]
+    fn write(&self, slot: usize, value: T) {
+        assert!(slot < self.len, "slot out of range");
+        // SAFETY: in bounds (checked) and written by one thread only (the slot permutation).
+        unsafe { self.ptr.add(slot).write(value) }
     }
 }
 
@@ -109,6 +147,9 @@ pub struct Pipeline {
     no_walls: Vec<Vector>,
     neighbor: NeighborScratch,
     pair_out: Vec<PairOut>,
+    /// Per listed pair: 1 when it touched at the last evaluation (its `pair_out` is valid).
+    pair_touch: Vec<u8>,
+    geo: Vec<Geo>,
     kin: Vec<Kin>,
     sphere_force: Vec<Vector>,
     sphere_torque: Vec<Vector>,
@@ -129,6 +170,8 @@ impl Pipeline {
             no_walls: Vec::new(),
             neighbor: NeighborScratch::default(),
             pair_out: Vec::new(),
+            pair_touch: Vec::new(),
+            geo: Vec::new(),
             kin: Vec::new(),
             sphere_force: Vec::new(),
             sphere_torque: Vec::new(),
@@ -200,11 +243,11 @@ impl Pipeline {
             .collect();
         let s = &mut world.spheres;
         let sx = split_at(&mut s.position, &offsets);
-        let sv = split_at(&mut s.velocity, &offsets);
-        let sw = split_at(&mut s.angular_velocity, &offsets);
         let sa = split_at(&mut s.arm, &offsets);
         self.kin.resize(s.radius.len(), Kin::default());
+        self.geo.resize(s.radius.len(), Geo::default());
         let sk = split_at(&mut self.kin, &offsets);
+        let sg = split_at(&mut self.geo, &offsets);
         let (local, radius, inv_m, material) = (&s.local, &s.radius, &s.inv_body_mass, &s.material);
         let b = &mut world.bodies;
         let (inv_mass, inertia, inv_inertia, force, torque, iso) =
@@ -217,9 +260,9 @@ impl Pipeline {
             .zip(b.orientation.par_chunks_mut(BODY_CHUNK))
             .zip(b.angular_momentum.par_chunks_mut(BODY_CHUNK))
             .zip(b.angular_velocity.par_chunks_mut(BODY_CHUNK))
-            .zip(sx.into_par_iter().zip(sv).zip(sw).zip(sa).zip(sk))
+            .zip(sx.into_par_iter().zip(sa).zip(sk).zip(sg))
             .enumerate()
-            .map(|(c, (((((x, v), q), l), w), ((((px, pv), pw), pa), pk)))| {
+            .map(|(c, (((((x, v), q), l), w), (((px, pa), pk), pg)))| {
                 let mut flag = BodyFlag::default();
                 let base = offsets[c];
                 for k in 0..x.len() {
@@ -237,14 +280,22 @@ impl Pipeline {
                         q[k] = qn;
                         w[k] = wn;
                     }
-                    for t in s0..s0 + ns {
-                        let arm = if iso[i] && ns == 1 { local[base + t] } else { q[k] * local[base + t] };
-                        let g = base + t;
-                        pa[t] = arm;
-                        px[t] = x[k] + arm;
-                        pv[t] = v[k] + w[k].cross(&arm);
-                        pw[t] = w[k];
-                        pk[t] = Kin { x: px[t], r: radius[g], v: pv[t], inv_m: inv_m[g], w: w[k], material: material[g] };
+                    if iso[i] && ns == 1 {
+                        // A plain sphere: its arm is the (zero) local offset, set once.
+                        let g = base + s0;
+                        px[s0] = x[k] + pa[s0];
+                        pg[s0] = Geo { x: px[s0], r: radius[g] };
+                        pk[s0] = Kin { v: v[k], w: w[k], inv_m: inv_m[g], material: material[g] };
+                    } else {
+                        for t in s0..s0 + ns {
+                            let g = base + t;
+                            let arm = q[k] * local[g];
+                            pa[t] = arm;
+                            px[t] = x[k] + arm;
+                            pg[t] = Geo { x: px[t], r: radius[g] };
+                            let vs = v[k] + w[k].cross(&arm);
+                            pk[t] = Kin { v: vs, w: w[k], inv_m: inv_m[g], material: material[g] };
+                        }
                     }
                     if flag.non_finite.is_none() {
                         let bad = if !x[k].iter().all(|c| c.is_finite()) {
@@ -310,14 +361,14 @@ impl Pipeline {
         let n = world.spheres.len();
         let np = world.contacts.pair_i.len();
         self.pair_out.resize(np, PairOut::default());
+        self.pair_touch.resize(np, 0);
         self.sphere_force.resize(n, Vector::zeros());
         self.sphere_torque.resize(n, Vector::zeros());
         if !kick || self.kin.len() != n {
-            let sp = &world.spheres;
-            self.kin.clear();
-            self.kin.extend((0..n).map(|i| Kin::of(sp, i)));
+            let w: &World = world;
+            (self.geo, self.kin) = (0..n).map(|i| Kin::of(w, i)).unzip();
         }
-        let kin = &self.kin;
+        let (geo, kin) = (&self.geo, &self.kin);
         let nw = world.walls.len();
         if nw == 0 {
             self.no_walls.resize(n.div_ceil(SPHERE_CHUNK) * SPHERE_CHUNK, Vector::zeros());
@@ -331,7 +382,11 @@ impl Pipeline {
         let pj = &cs.pair_j;
         let mask = &cs.wall_mask;
         let hist_pieces = split_by_sphere_chunks(&mut cs.history, start);
-        let out_pieces = split_by_sphere_chunks(&mut self.pair_out, start);
+        // The higher sphere's shares go straight to their slot in the grouping by higher
+        // sphere, so that the body pass reads them sequentially.
+        let out_slots = SlotWriter::new(&mut self.pair_out);
+        let touch_slots = SlotWriter::new(&mut self.pair_touch);
+        let rev_slot = &cs.rev_slot;
         let whist: &mut [Vector] = if nw == 0 { &mut self.no_walls } else { &mut cs.wall_history };
         let wchunk = SPHERE_CHUNK * nw.max(1);
         let chunk_stats: Vec<ChunkStats> = self
@@ -339,33 +394,35 @@ impl Pipeline {
             .par_chunks_mut(SPHERE_CHUNK)
             .zip(self.sphere_torque.par_chunks_mut(SPHERE_CHUNK))
             .zip(whist.par_chunks_mut(wchunk))
-            .zip(hist_pieces.into_par_iter().zip(out_pieces))
+            .zip(hist_pieces)
             .enumerate()
-            .map(|(c, (((fs, ts), wh), (hist, out)))| {
+            .map(|(c, (((fs, ts), wh), hist))| {
                 let mut st = ChunkStats { walls: vec![WallSum::default(); nw], ..ChunkStats::default() };
                 let s0 = c * SPHERE_CHUNK;
                 let base = start[s0] as usize;
                 for k in 0..fs.len() {
                     let i = s0 + k;
-                    let ki = &kin[i];
-                    let (xi, vi, wi, ri) = (ki.x, ki.v, ki.w, ki.r);
+                    let (gi, ki) = (&geo[i], &kin[i]);
+                    let (xi, vi, wi, ri) = (gi.x, ki.v, ki.w, gi.r);
                     let (inv_mi, mat_i) = (ki.inv_m, ki.material);
                     let mut f = Vector::zeros();
                     let mut t = Vector::zeros();
                     for p in start[i] as usize..start[i + 1] as usize {
                         let q = p - base;
-                        let kj = &kin[pj[p] as usize];
-                        let d = kj.x - xi;
+                        let j = pj[p] as usize;
+                        let gj = &geo[j];
+                        let d = gj.x - xi;
                         let d2 = d.norm_squared();
-                        let rj = kj.r;
+                        let rj = gj.r;
                         let rs = ri + rj;
                         if d2 >= rs * rs {
                             hist[q] = Vector::zeros();
-                            out[q] = PairOut::default();
+                            touch_slots.write(rev_slot[p] as usize, 0);
                             continue;
                         }
                         // One division gives 1/dist, m* and R*.
                         let dist = d2.sqrt();
+                        let kj = &kin[j];
                         let inv_m_sum = inv_mi + kj.inv_m;
                         let z = 1.0 / (dist * rs * inv_m_sum);
                         let nrm = d * (rs * inv_m_sum * z);
@@ -390,7 +447,9 @@ impl Pipeline {
                         let tq = nrm.cross(&cf.force);
                         f += cf.force;
                         t += tq * li;
-                        out[q] = PairOut { force: -cf.force, torque: tq * lj };
+                        let slot = rev_slot[p] as usize;
+                        out_slots.write(slot, PairOut { force: -cf.force, torque: tq * lj });
+                        touch_slots.write(slot, 1);
                         st.touching += 1;
                         st.energy += cf.energy;
                         let r_min = ri.min(rj);
@@ -506,8 +565,8 @@ impl Pipeline {
         let g = world.params.gravity;
         let visc = world.params.viscous_damping;
         let s = &world.spheres;
-        let (rev_start, rev_pairs) = (&world.contacts.rev_start, &world.contacts.rev_pairs);
-        let pair_out = &self.pair_out;
+        let rev_start = &world.contacts.rev_start;
+        let (pair_out, pair_touch) = (&self.pair_out, &self.pair_touch);
         let (sf, st) = (&self.sphere_force, &self.sphere_torque);
         let b = &mut world.bodies;
         let (first, count, mass) = (&b.first_sphere, &b.sphere_count, &b.mass);
@@ -529,11 +588,12 @@ impl Pipeline {
                     for sidx in s0..s0 + count[i] as usize {
                         let mut fs = sf[sidx];
                         let mut ts = st[sidx];
-                        for &p in &rev_pairs[rev_start[sidx] as usize..rev_start[sidx + 1] as usize]
-                        {
-                            let o = &pair_out[p as usize];
-                            fs += o.force;
-                            ts += o.torque;
+                        let slots = rev_start[sidx] as usize..rev_start[sidx + 1] as usize;
+                        for (o, &touched) in pair_out[slots.clone()].iter().zip(&pair_touch[slots]) {
+                            if touched != 0 {
+                                fs += o.force;
+                                ts += o.torque;
+                            }
                         }
                         fb += fs;
                         tb += ts + s.arm[sidx].cross(&fs);

@@ -73,16 +73,12 @@ impl BodySet {
     }
 }
 
-/// Spheres, struct-of-arrays. Positions and velocities are derived from the owning body at
-/// every drift; they are kept here so that the contact loop reads sphere data only.
+/// Spheres, struct-of-arrays. Positions are derived from the owning body at every drift;
+/// velocities are not stored (see [`World::sphere_velocity`]).
 #[derive(Clone, Debug, Default)]
 pub struct SphereSet {
     /// Centre [m].
     pub position: Vec<Vector>,
-    /// Velocity of the centre [m/s].
-    pub velocity: Vec<Vector>,
-    /// Angular velocity (the body's) [rad/s].
-    pub angular_velocity: Vec<Vector>,
     /// Radius [m].
     pub radius: Vec<Real>,
     /// Inverse mass of the owning body [1/kg] (the contact's effective mass uses the body mass).
@@ -264,8 +260,6 @@ impl World {
         for sp in &t.spheres {
             let arm = q * sp.centre;
             s.position.push(state.position + arm);
-            s.velocity.push(state.velocity + state.angular_velocity.cross(&arm));
-            s.angular_velocity.push(state.angular_velocity);
             s.radius.push(sp.radius);
             s.inv_body_mass.push(1.0 / t.mass);
             s.body.push(id);
@@ -364,6 +358,18 @@ impl World {
         h
     }
 
+    /// Velocity of a sphere's centre [m/s]: its body's `v + w x arm`.
+    pub fn sphere_velocity(&self, sphere: SphereId) -> Vector {
+        let s = sphere.0 as usize;
+        let b = self.spheres.body[s] as usize;
+        self.bodies.velocity[b] + self.bodies.angular_velocity[b].cross(&self.spheres.arm[s])
+    }
+
+    /// Angular velocity of a sphere (its body's) [rad/s].
+    pub fn sphere_angular_velocity(&self, sphere: SphereId) -> Vector {
+        self.bodies.angular_velocity[self.spheres.body[sphere.0 as usize] as usize]
+    }
+
     /// The body a sphere belongs to.
     pub fn body_of(&self, sphere: SphereId) -> BodyId {
         BodyId(self.spheres.body[sphere.0 as usize])
@@ -390,8 +396,6 @@ impl World {
             let arm = state.orientation * self.spheres.local[s];
             self.spheres.arm[s] = arm;
             self.spheres.position[s] = state.position + arm;
-            self.spheres.velocity[s] = state.velocity + state.angular_velocity.cross(&arm);
-            self.spheres.angular_velocity[s] = state.angular_velocity;
         }
         self.forces_current = false;
     }

@@ -167,26 +167,39 @@ pub fn initial(scene: BenchScene, seed: u64) -> Result<World, PrepareError> {
 ///
 /// To keep the preparation short it runs at a larger step (0.26 Rayleigh times for spheres,
 /// 0.52 for clumps, where the research notes found LAMMPS trajectories unchanged to 2-3
-/// digits): a free phase (the fall and first impacts), then a viscous phase (damping rate
-/// 50 1/s) until the mean kinetic energy per body is below 1e-10 J, then 2,000 undamped
-/// steps at the bench step of 5e-6 s.
+/// digits), then ends with 2,000 steps at the bench step of 5e-6 s.
+/// - spheres: undamped collapse until the mean kinetic energy per sphere is below 1e-12 J
+///   (the bed is then jammed: damping it artificially leaves it under-compacted);
+/// - Z clumps: 0.3 s of free fall and first impacts, then a viscous phase (damping rate
+///   50 1/s) until the mean kinetic energy per clump is below 1e-10 J; the clump bed is
+///   held by entanglement and friction and stays put when the damping is removed.
 pub fn prepare(scene: BenchScene, seed: u64, pipeline: &mut Pipeline) -> Result<World, PrepareError> {
     let mut world = initial(scene, seed)?;
-    let (prep_dt, fall) = match scene {
-        BenchScene::Spheres20k => (1e-5, 0.05),
-        BenchScene::Z1000 => (2e-5, 0.3),
-    };
-    world.params.dt = prep_dt;
-    pipeline.run(&mut world, (fall / prep_dt) as u64).map_err(SettleError::from)?;
-    world.params.viscous_damping = 50.0;
-    let settle_params = SettleParams {
-        kinetic_energy_per_body: 1e-10,
-        min_time: 0.0,
-        max_time: 2.0,
-        check_every: 500,
-    };
-    settle(&mut world, pipeline, &settle_params)?;
-    world.params.viscous_damping = 0.0;
+    match scene {
+        BenchScene::Spheres20k => {
+            world.params.dt = 1e-5;
+            let p = SettleParams {
+                kinetic_energy_per_body: 1e-12,
+                min_time: 0.05,
+                max_time: 1.0,
+                check_every: 500,
+            };
+            settle(&mut world, pipeline, &p)?;
+        }
+        BenchScene::Z1000 => {
+            world.params.dt = 2e-5;
+            pipeline.run(&mut world, 15_000).map_err(SettleError::from)?;
+            world.params.viscous_damping = 50.0;
+            let p = SettleParams {
+                kinetic_energy_per_body: 1e-10,
+                min_time: 0.0,
+                max_time: 2.0,
+                check_every: 500,
+            };
+            settle(&mut world, pipeline, &p)?;
+            world.params.viscous_damping = 0.0;
+        }
+    }
     world.params.dt = 5e-6;
     pipeline.run(&mut world, 2000).map_err(SettleError::from)?;
     Ok(world)

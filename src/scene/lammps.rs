@@ -60,7 +60,8 @@ pub fn data_file(world: &World, title: &str, margin: Real) -> String {
     }
     let _ = writeln!(out, "\nVelocities\n");
     for i in 0..s.len() {
-        let (v, w) = (s.velocity[i], s.angular_velocity[i]);
+        let id = crate::dem::SphereId(i as u32);
+        let (v, w) = (world.sphere_velocity(id), world.sphere_angular_velocity(id));
         let _ = writeln!(
             out,
             "{} {:.9e} {:.9e} {:.9e} {:.9e} {:.9e} {:.9e}",

@@ -6,5 +6,7 @@ pub mod build;
 pub mod file;
 pub mod lammps;
 pub mod output;
+pub mod plan;
 pub mod run;
 pub mod snapshot;
+pub mod source;

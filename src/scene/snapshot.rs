@@ -175,9 +175,6 @@ pub fn restore(world: &mut World, data: &[u8]) -> Result<(), SnapshotError> {
         };
         world.spheres.arm[s] = arm;
         world.spheres.position[s] = world.bodies.position[b] + arm;
-        world.spheres.velocity[s] =
-            world.bodies.velocity[b] + world.bodies.angular_velocity[b].cross(&arm);
-        world.spheres.angular_velocity[s] = world.bodies.angular_velocity[b];
     }
     world.contacts.restore_history(ns, pairs, hist_walls, wall_hist);
     for (b, (f, t)) in forces.into_iter().enumerate() {
