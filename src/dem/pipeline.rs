@@ -8,9 +8,10 @@
 //! splitting of Dullweber, Leimkuhler & McLachlan (*J. Chem. Phys.* 107, 1997, 5840; the
 //! NO_SQUISH scheme of Miller et al., *J. Chem. Phys.* 116, 2002, 8649, in quaternion form):
 //! exact rotations about the principal axes in the order x(dt/2) y(dt/2) z(dt) y(dt/2)
-//! x(dt/2). Each sub-rotation conserves `|L|` and the kinetic energy exactly, so a free
-//! asymmetric clump keeps both up to round-off over any number of steps. Plain spheres
-//! (isotropic) need no orientation: `w = L / I`.
+//! x(dt/2). Each sub-rotation conserves the world angular momentum exactly (up to
+//! round-off); the kinetic energy has a bounded error of order `(w dt)^2` with no drift,
+//! as for any symplectic scheme. Plain spheres (isotropic) need no orientation:
+//! `w = L / I`.
 //!
 //! Parallel work is done over fixed-size chunks of pairs, spheres and bodies, and every
 //! sum is taken in a fixed order (pairs in list order, then chunks in order): results are
@@ -210,6 +211,9 @@ impl Pipeline {
 
     fn step_inner(&mut self, world: &mut World) -> Result<(), BlowUp> {
         if !world.forces_current {
+            // The state was set from outside: check it before a force evaluation spreads a
+            // bad value to the neighbours, so that the body at fault is the one named.
+            check_finite(world)?;
             self.forces(world, false, false)?;
             world.forces_current = true;
         }
@@ -298,10 +302,11 @@ impl Pipeline {
                         }
                     }
                     if flag.non_finite.is_none() {
-                        let bad = if !x[k].iter().all(|c| c.is_finite()) {
-                            Some("position")
-                        } else if !v[k].iter().all(|c| c.is_finite()) {
+                        // A bad velocity also spoils the position: name the cause.
+                        let bad = if !v[k].iter().all(|c| c.is_finite()) {
                             Some("velocity")
+                        } else if !x[k].iter().all(|c| c.is_finite()) {
+                            Some("position")
                         } else if !l[k].iter().all(|c| c.is_finite()) {
                             Some("angular momentum")
                         } else {
@@ -659,6 +664,33 @@ impl Pipeline {
         self.last_check = Some((world.step, e, work));
         Ok(())
     }
+}
+
+/// The first body (lowest index) whose velocity, position or angular momentum is not
+/// finite, as a [`BlowUp::NonFinite`] at the world's current step.
+fn check_finite(world: &World) -> Result<(), BlowUp> {
+    let b = &world.bodies;
+    let finite = |v: &Vector| v.iter().all(|c| c.is_finite());
+    for i in 0..b.len() {
+        let bad = if !finite(&b.velocity[i]) {
+            Some("velocity")
+        } else if !finite(&b.position[i]) {
+            Some("position")
+        } else if !finite(&b.angular_momentum[i]) {
+            Some("angular momentum")
+        } else {
+            None
+        };
+        if let Some(quantity) = bad {
+            return Err(BlowUp::NonFinite {
+                step: world.step + 1,
+                time: world.time,
+                body: i as u32,
+                quantity,
+            });
+        }
+    }
+    Ok(())
 }
 
 /// Free rotation of a rigid body over `dt`: returns the new orientation and world angular

@@ -41,7 +41,9 @@ pub enum WallShape {
         /// Radius [m].
         radius: Real,
     },
-    /// Cylinder of `radius` [m] about the line through the origin along `axis` (unit).
+    /// Cylinder of `radius` [m] about the line through the origin along `axis` (unit). With a
+    /// finite length, a sphere touches it only while its centre lies within the length (the
+    /// ends are open and have no rim).
     Cylinder {
         /// Unit axis direction [-].
         axis: Vector,
@@ -233,7 +235,10 @@ impl Wall {
             WallShape::HalfCylinder { axis, radius, side } => {
                 let along = rel.dot(&axis);
                 let radial = rel - axis * along;
-                if radial.dot(&side) < 0.0 {
+                // The seam plane belongs to one half only (the one for which the seam lies
+                // at +90 degrees from `side` about the axis), so a closed mould pushes once.
+                let d = radial.dot(&side);
+                if d < 0.0 || (d == 0.0 && radial.dot(&axis.cross(&side)) <= 0.0) {
                     return None;
                 }
                 let rho = radial.norm();

@@ -1,0 +1,7 @@
+//! The one integration-test binary of granlab: each area of the crate is a module.
+//!
+//! - [`physics`]: the DEM core against analytic results and invariants (Hertz impact,
+//!   restitution, friction, energy, rotation, pair forces, piles, walls, blow-up,
+//!   determinism).
+
+mod physics;
