@@ -48,7 +48,12 @@ fn cache_path(scene: BenchScene, seed: u64) -> Option<PathBuf> {
     let base = std::env::var_os("XDG_CACHE_HOME")
         .map(PathBuf::from)
         .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))?;
-    Some(base.join("granlab").join(format!("{}-seed{}-v{}.snap", scene.name(), seed, CACHE_VERSION)))
+    Some(base.join("granlab").join(format!(
+        "{}-seed{}-v{}.snap",
+        scene.name(),
+        seed,
+        CACHE_VERSION
+    )))
 }
 
 /// Runs the bench.
@@ -62,7 +67,11 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
         ))
     })?;
     let mut pipeline = Pipeline::new(args.threads);
-    let cache = if args.no_cache { None } else { cache_path(scene, args.seed) };
+    let cache = if args.no_cache {
+        None
+    } else {
+        cache_path(scene, args.seed)
+    };
     let mut world = None;
     if let Some(path) = &cache {
         if let Ok(bytes) = std::fs::read(path) {
@@ -80,7 +89,11 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
     let mut world = match world {
         Some(w) => w,
         None => {
-            println!("preparing {} (seed {}): pour and settle, not timed", scene.name(), args.seed);
+            println!(
+                "preparing {} (seed {}): pour and settle, not timed",
+                scene.name(),
+                args.seed
+            );
             let t0 = Instant::now();
             let w = prepare(scene, args.seed, &mut pipeline)
                 .map_err(|e| Failure::Run(format!("bench: preparing {}: {e}", scene.name())))?;
@@ -97,7 +110,10 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
                     .transpose()
                     .and_then(|_| std::fs::write(path, snapshot::to_bytes(&w)));
                 if let Err(e) = written {
-                    eprintln!("granlab: could not cache the bed at {}: {e}", path.display());
+                    eprintln!(
+                        "granlab: could not cache the bed at {}: {e}",
+                        path.display()
+                    );
                 }
             }
             w

@@ -79,6 +79,13 @@ pub(crate) fn hertz_mindlin(
         xi = if kt > 0.0 { -ft / kt } else { Vector::zeros() };
     }
     *history = xi;
-    let energy = if want_energy { 0.4 * f_el * delta + 0.5 * kt * xi.norm_squared() } else { 0.0 };
-    ContactForce { force: ft - normal * fn_mag, energy }
+    let energy = if want_energy {
+        0.4 * f_el * delta + 0.5 * kt * xi.norm_squared()
+    } else {
+        0.0
+    };
+    ContactForce {
+        force: ft - normal * fn_mag,
+        energy,
+    }
 }

@@ -71,7 +71,12 @@ impl Material {
     /// Checks every field against its physical range.
     pub fn validate(&self) -> Result<(), MaterialError> {
         let err = |field, value, allowed| {
-            Err(MaterialError { material: self.name.clone(), field, value, allowed })
+            Err(MaterialError {
+                material: self.name.clone(),
+                field,
+                value,
+                allowed,
+            })
         };
         if !(self.young.is_finite() && self.young > 0.0) {
             return err("young", self.young, "(0, inf) Pa");
@@ -162,7 +167,10 @@ impl MaterialSet {
 
     /// Looks a material up by name.
     pub fn find(&self, name: &str) -> Option<MaterialId> {
-        self.materials.iter().position(|m| m.name == name).map(|i| MaterialId(i as u16))
+        self.materials
+            .iter()
+            .position(|m| m.name == name)
+            .map(|i| MaterialId(i as u16))
     }
 
     /// The material with this id.
@@ -191,7 +199,8 @@ impl MaterialSet {
         self.pairs.clear();
         for a in 0..n {
             for b in 0..n {
-                self.pairs.push(PairCoeffs::between(&self.materials[a], &self.materials[b]));
+                self.pairs
+                    .push(PairCoeffs::between(&self.materials[a], &self.materials[b]));
             }
         }
     }
@@ -203,7 +212,11 @@ mod tests {
 
     #[test]
     fn effective_moduli_of_identical_materials() {
-        let m = Material { young: 1e7, poisson: 0.3, ..Material::default() };
+        let m = Material {
+            young: 1e7,
+            poisson: 0.3,
+            ..Material::default()
+        };
         let p = PairCoeffs::between(&m, &m);
         assert!((p.e_star - 1e7 / (2.0 * (1.0 - 0.09))).abs() < 1e-6);
         assert!((p.g_star - 1e7 / (4.0 * 1.7 * 1.3)).abs() < 1e-6);
@@ -212,13 +225,21 @@ mod tests {
     #[test]
     fn frictionless_wins_the_mixing_rule() {
         let a = Material::default();
-        let b = Material { name: "mould".into(), friction: 0.0, ..Material::default() };
+        let b = Material {
+            name: "mould".into(),
+            friction: 0.0,
+            ..Material::default()
+        };
         assert_eq!(PairCoeffs::between(&a, &b).friction, 0.0);
     }
 
     #[test]
     fn bad_material_is_named() {
-        let m = Material { name: "glass".into(), poisson: 0.7, ..Material::default() };
+        let m = Material {
+            name: "glass".into(),
+            poisson: 0.7,
+            ..Material::default()
+        };
         assert_eq!(
             m.validate().unwrap_err().to_string(),
             "material 'glass': poisson = 0.7 is outside the allowed range (-1, 0.5)"

@@ -18,8 +18,8 @@ use rayon::prelude::*;
 
 use crate::math::{Real, Vector};
 
-use super::world::SphereSet;
 use super::wall::WallSet;
+use super::world::SphereSet;
 
 /// Spheres per parallel chunk in sphere loops (fixed, so that reductions do not depend on
 /// the number of threads).
@@ -81,7 +81,11 @@ impl ContactSet {
 
     /// Iterates over the listed pairs `(i, j, tangential history)`.
     pub fn pairs(&self) -> impl Iterator<Item = (u32, u32, &Vector)> {
-        self.pair_i.iter().zip(&self.pair_j).zip(&self.history).map(|((&i, &j), h)| (i, j, h))
+        self.pair_i
+            .iter()
+            .zip(&self.pair_j)
+            .zip(&self.history)
+            .map(|((&i, &j), h)| (i, j, h))
     }
 
     /// Whether the list must be rebuilt before forces are evaluated.
@@ -98,7 +102,10 @@ impl ContactSet {
             .par_chunks(SPHERE_CHUNK)
             .zip(self.ref_position.par_chunks(SPHERE_CHUNK))
             .map(|(p, r)| {
-                p.iter().zip(r).map(|(a, b)| (a - b).norm_squared()).fold(0.0, Real::max)
+                p.iter()
+                    .zip(r)
+                    .map(|(a, b)| (a - b).norm_squared())
+                    .fold(0.0, Real::max)
             })
             .reduce(|| 0.0, Real::max);
         let max_sphere = max2.sqrt();
@@ -175,19 +182,21 @@ impl ContactSet {
         // Wall masks, and the wall history re-laid out if the number of walls changed.
         let nw = walls.len();
         let mut mask = vec![0u64; n];
-        mask.par_chunks_mut(SPHERE_CHUNK).enumerate().for_each(|(c, m)| {
-            for (k, mk) in m.iter_mut().enumerate() {
-                let s = c * SPHERE_CHUNK + k;
-                let (x, r) = (spheres.position[s], spheres.radius[s]);
-                let mut bits = 0u64;
-                for (w, wall) in walls.walls.iter().enumerate().take(64) {
-                    if wall.active && wall.gap(&x, r) < skin {
-                        bits |= 1 << w;
+        mask.par_chunks_mut(SPHERE_CHUNK)
+            .enumerate()
+            .for_each(|(c, m)| {
+                for (k, mk) in m.iter_mut().enumerate() {
+                    let s = c * SPHERE_CHUNK + k;
+                    let (x, r) = (spheres.position[s], spheres.radius[s]);
+                    let mut bits = 0u64;
+                    for (w, wall) in walls.walls.iter().enumerate().take(64) {
+                        if wall.active && wall.gap(&x, r) < skin {
+                            bits |= 1 << w;
+                        }
                     }
+                    *mk = bits;
                 }
-                *mk = bits;
-            }
-        });
+            });
         if self.wall_history_walls != nw || self.wall_history.len() != n * nw {
             let old_nw = self.wall_history_walls;
             let mut wh = vec![Vector::zeros(); n * nw];
@@ -219,7 +228,10 @@ impl ContactSet {
 
 /// Splits `data` (indexed by pair) into the pieces that belong to consecutive chunks of
 /// `SPHERE_CHUNK` spheres.
-pub(crate) fn split_by_sphere_chunks<'a, T>(mut data: &'a mut [T], start: &[u32]) -> Vec<&'a mut [T]> {
+pub(crate) fn split_by_sphere_chunks<'a, T>(
+    mut data: &'a mut [T],
+    start: &[u32],
+) -> Vec<&'a mut [T]> {
     let n = start.len() - 1;
     let mut out = Vec::with_capacity(n / SPHERE_CHUNK + 1);
     let mut s0 = 0;

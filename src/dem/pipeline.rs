@@ -62,7 +62,10 @@ impl Kin {
         let s = &world.spheres;
         let id = super::world::SphereId(i as u32);
         (
-            Geo { x: s.position[i], r: s.radius[i] },
+            Geo {
+                x: s.position[i],
+                r: s.radius[i],
+            },
             Kin {
                 v: world.sphere_velocity(id),
                 w: world.sphere_angular_velocity(id),
@@ -89,7 +92,10 @@ unsafe impl<T: Send> Sync for SlotWriter<T> {}
 
 impl<T> SlotWriter<T> {
     fn new(data: &mut [T]) -> SlotWriter<T> {
-        SlotWriter { ptr: data.as_mut_ptr(), len: data.len() }
+        SlotWriter {
+            ptr: data.as_mut_ptr(),
+            len: data.len(),
+        }
     }
 
     /// Writes `value` at `slot`. The caller guarantees no other thread writes `slot` during
@@ -165,7 +171,11 @@ impl Pipeline {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
-            .unwrap_or_else(|_| rayon::ThreadPoolBuilder::new().build().expect("thread pool"));
+            .unwrap_or_else(|_| {
+                rayon::ThreadPoolBuilder::new()
+                    .build()
+                    .expect("thread pool")
+            });
         Pipeline {
             pool: std::sync::Arc::new(pool),
             no_walls: Vec::new(),
@@ -254,8 +264,14 @@ impl Pipeline {
         let sg = split_at(&mut self.geo, &offsets);
         let (local, radius, inv_m, material) = (&s.local, &s.radius, &s.inv_body_mass, &s.material);
         let b = &mut world.bodies;
-        let (inv_mass, inertia, inv_inertia, force, torque, iso) =
-            (&b.inv_mass, &b.inertia, &b.inv_inertia, &b.force, &b.torque, &b.isotropic);
+        let (inv_mass, inertia, inv_inertia, force, torque, iso) = (
+            &b.inv_mass,
+            &b.inertia,
+            &b.inv_inertia,
+            &b.force,
+            &b.torque,
+            &b.isotropic,
+        );
         let (first, count) = (&b.first_sphere, &b.sphere_count);
         let flags: Vec<BodyFlag> = b
             .position
@@ -288,17 +304,33 @@ impl Pipeline {
                         // A plain sphere: its arm is the (zero) local offset, set once.
                         let g = base + s0;
                         px[s0] = x[k] + pa[s0];
-                        pg[s0] = Geo { x: px[s0], r: radius[g] };
-                        pk[s0] = Kin { v: v[k], w: w[k], inv_m: inv_m[g], material: material[g] };
+                        pg[s0] = Geo {
+                            x: px[s0],
+                            r: radius[g],
+                        };
+                        pk[s0] = Kin {
+                            v: v[k],
+                            w: w[k],
+                            inv_m: inv_m[g],
+                            material: material[g],
+                        };
                     } else {
                         for t in s0..s0 + ns {
                             let g = base + t;
                             let arm = q[k] * local[g];
                             pa[t] = arm;
                             px[t] = x[k] + arm;
-                            pg[t] = Geo { x: px[t], r: radius[g] };
+                            pg[t] = Geo {
+                                x: px[t],
+                                r: radius[g],
+                            };
                             let vs = v[k] + w[k].cross(&arm);
-                            pk[t] = Kin { v: vs, w: w[k], inv_m: inv_m[g], material: material[g] };
+                            pk[t] = Kin {
+                                v: vs,
+                                w: w[k],
+                                inv_m: inv_m[g],
+                                material: material[g],
+                            };
                         }
                     }
                     if flag.non_finite.is_none() {
@@ -359,8 +391,13 @@ impl Pipeline {
     fn forces(&mut self, world: &mut World, kick: bool, want_energy: bool) -> Result<(), BlowUp> {
         let dt = world.dt();
         let skin = world.skin();
-        if world.contacts.needs_rebuild(&world.spheres, &world.walls, skin) {
-            world.contacts.rebuild(&world.spheres, &world.walls, skin, &mut self.neighbor);
+        if world
+            .contacts
+            .needs_rebuild(&world.spheres, &world.walls, skin)
+        {
+            world
+                .contacts
+                .rebuild(&world.spheres, &world.walls, skin, &mut self.neighbor);
             self.stats.rebuilds += 1;
         }
         let n = world.spheres.len();
@@ -376,7 +413,8 @@ impl Pipeline {
         let (geo, kin) = (&self.geo, &self.kin);
         let nw = world.walls.len();
         if nw == 0 {
-            self.no_walls.resize(n.div_ceil(SPHERE_CHUNK) * SPHERE_CHUNK, Vector::zeros());
+            self.no_walls
+                .resize(n.div_ceil(SPHERE_CHUNK) * SPHERE_CHUNK, Vector::zeros());
         }
 
         // 1. Per chunk of spheres: their pairs, then their wall contacts.
@@ -392,7 +430,11 @@ impl Pipeline {
         let out_slots = SlotWriter::new(&mut self.pair_out);
         let touch_slots = SlotWriter::new(&mut self.pair_touch);
         let rev_slot = &cs.rev_slot;
-        let whist: &mut [Vector] = if nw == 0 { &mut self.no_walls } else { &mut cs.wall_history };
+        let whist: &mut [Vector] = if nw == 0 {
+            &mut self.no_walls
+        } else {
+            &mut cs.wall_history
+        };
         let wchunk = SPHERE_CHUNK * nw.max(1);
         let chunk_stats: Vec<ChunkStats> = self
             .sphere_force
@@ -402,7 +444,10 @@ impl Pipeline {
             .zip(hist_pieces)
             .enumerate()
             .map(|(c, (((fs, ts), wh), hist))| {
-                let mut st = ChunkStats { walls: vec![WallSum::default(); nw], ..ChunkStats::default() };
+                let mut st = ChunkStats {
+                    walls: vec![WallSum::default(); nw],
+                    ..ChunkStats::default()
+                };
                 let s0 = c * SPHERE_CHUNK;
                 let base = start[s0] as usize;
                 for k in 0..fs.len() {
@@ -453,7 +498,13 @@ impl Pipeline {
                         f += cf.force;
                         t += tq * li;
                         let slot = rev_slot[p] as usize;
-                        out_slots.write(slot, PairOut { force: -cf.force, torque: tq * lj });
+                        out_slots.write(
+                            slot,
+                            PairOut {
+                                force: -cf.force,
+                                torque: tq * lj,
+                            },
+                        );
                         touch_slots.write(slot, 1);
                         st.touching += 1;
                         st.energy += cf.energy;
@@ -483,7 +534,11 @@ impl Pipeline {
                             let lever = touch.normal * (ri - 0.5 * touch.delta);
                             let v_rel = vi + wi.cross(&lever) - wall.velocity;
                             let coeffs = mats.pair(mat_i, wall.material);
-                            let mu = if wall.pinned { PINNED_FRICTION } else { coeffs.friction };
+                            let mu = if wall.pinned {
+                                PINNED_FRICTION
+                            } else {
+                                coeffs.friction
+                            };
                             let cf = hertz_mindlin(
                                 coeffs,
                                 mu,
@@ -552,7 +607,11 @@ impl Pipeline {
                 (sb[i as usize], format!("body {}", sb[j as usize]), f)
             } else {
                 let (f, i, w) = total.wall_worst;
-                (sb[i as usize], format!("wall '{}'", world.walls.walls[w as usize].name), f)
+                (
+                    sb[i as usize],
+                    format!("wall '{}'", world.walls.walls[w as usize].name),
+                    f,
+                )
             };
             return Err(BlowUp::Overlap {
                 step: world.step,
@@ -594,7 +653,8 @@ impl Pipeline {
                         let mut fs = sf[sidx];
                         let mut ts = st[sidx];
                         let slots = rev_start[sidx] as usize..rev_start[sidx + 1] as usize;
-                        for (o, &touched) in pair_out[slots.clone()].iter().zip(&pair_touch[slots]) {
+                        for (o, &touched) in pair_out[slots.clone()].iter().zip(&pair_touch[slots])
+                        {
                             if touched != 0 {
                                 fs += o.force;
                                 ts += o.torque;
@@ -640,7 +700,10 @@ impl Pipeline {
         if let Some((step0, e0, w0)) = self.last_check {
             let rise = (e - e0) - (work - w0);
             let scale = ke + self.stats.elastic_energy + (work - w0).abs();
-            let floor = 1e-9 * world.total_mass() * world.params.gravity.norm().max(1.0) * world.min_radius();
+            let floor = 1e-9
+                * world.total_mass()
+                * world.params.gravity.norm().max(1.0)
+                * world.min_radius();
             let allowed = world.params.energy_tolerance * scale + floor;
             if rise > allowed && rise > 0.0 {
                 let b = &world.bodies;
@@ -697,7 +760,12 @@ fn check_finite(world: &World) -> Result<(), BlowUp> {
 /// velocity. `l` is the world angular momentum (unchanged by free rotation), `inertia` the
 /// principal moments.
 #[inline]
-pub(crate) fn rotate_free(q: &Rotation, l: &Vector, inertia: &Vector, dt: Real) -> (Rotation, Vector) {
+pub(crate) fn rotate_free(
+    q: &Rotation,
+    l: &Vector,
+    inertia: &Vector,
+    dt: Real,
+) -> (Rotation, Vector) {
     let mut lb = q.inverse() * l;
     let mut quat = *q.quaternion();
     let sub = |axis: usize, h: Real, lb: &mut Vector, quat: &mut nalgebra::Quaternion<Real>| {

@@ -115,7 +115,11 @@ pub fn pour(
     let r_max = t.spheres.iter().map(|s| s.radius).fold(0.0, Real::max);
     let cell = 2.0 * r_max * (1.0 + params.clearance);
     let key = |p: &Vector| -> (i64, i64, i64) {
-        ((p.x / cell).floor() as i64, (p.y / cell).floor() as i64, (p.z / cell).floor() as i64)
+        (
+            (p.x / cell).floor() as i64,
+            (p.y / cell).floor() as i64,
+            (p.z / cell).floor() as i64,
+        )
     };
     // Existing spheres (from earlier pours) count as obstacles.
     let mut grid: HashMap<(i64, i64, i64), Vec<(Vector, Real)>> = HashMap::new();
@@ -143,8 +147,14 @@ pub fn pour(
             .iter()
             .map(|(c, r)| (c.x * c.x + c.y * c.y).sqrt() + r)
             .fold(0.0, Real::max);
-        let z_lo = local.iter().map(|(c, r)| c.z - r).fold(Real::INFINITY, Real::min);
-        let z_hi = local.iter().map(|(c, r)| c.z + r).fold(Real::NEG_INFINITY, Real::max);
+        let z_lo = local
+            .iter()
+            .map(|(c, r)| c.z - r)
+            .fold(Real::INFINITY, Real::min);
+        let z_hi = local
+            .iter()
+            .map(|(c, r)| c.z + r)
+            .fold(Real::NEG_INFINITY, Real::max);
         if reach_xy > region.radius || z_hi - z_lo > region.height {
             if tries > 1000 && placed.is_empty() {
                 return Err(PourError::TooLarge {
@@ -247,7 +257,12 @@ pub struct SettleParams {
 
 impl Default for SettleParams {
     fn default() -> Self {
-        SettleParams { kinetic_energy_per_body: 1e-9, min_time: 0.02, max_time: 2.0, check_every: 500 }
+        SettleParams {
+            kinetic_energy_per_body: 1e-9,
+            min_time: 0.02,
+            max_time: 2.0,
+            check_every: 500,
+        }
     }
 }
 
@@ -274,7 +289,11 @@ pub enum SettleError {
 
 /// Steps until the mean kinetic energy per body falls below the threshold; returns the
 /// simulated time it took [s].
-pub fn settle(world: &mut World, pipeline: &mut Pipeline, params: &SettleParams) -> Result<Real, SettleError> {
+pub fn settle(
+    world: &mut World,
+    pipeline: &mut Pipeline,
+    params: &SettleParams,
+) -> Result<Real, SettleError> {
     let t0 = world.time;
     let n = world.bodies.len().max(1) as Real;
     loop {

@@ -121,7 +121,10 @@ mod tests {
     fn calibration_inverts() {
         for &e in &[0.2, 0.5, 0.9] {
             let a = damping_ratio_for_restitution(e);
-            assert!((restitution_for_damping_ratio(a) - e).abs() < 1e-6, "e = {e}, alpha = {a}");
+            assert!(
+                (restitution_for_damping_ratio(a) - e).abs() < 1e-6,
+                "e = {e}, alpha = {a}"
+            );
         }
     }
 

@@ -46,7 +46,11 @@ impl HertzImpact {
         let max_overlap = (15.0 * m_eff * v * v / (16.0 * e_star * r_eff.sqrt())).powf(0.4);
         // integral_0^1 dx / sqrt(1 - x^(5/2)) = (2/5) Gamma(2/5) Gamma(1/2) / Gamma(9/10) = 1.471638.
         let duration = 2.943_275_23 * max_overlap / v;
-        HertzImpact { max_overlap, max_force: k * max_overlap.powf(1.5), duration }
+        HertzImpact {
+            max_overlap,
+            max_force: k * max_overlap.powf(1.5),
+            duration,
+        }
     }
 }
 
@@ -57,7 +61,12 @@ mod tests {
     #[test]
     fn rayleigh_time_of_the_bench_material() {
         // shared/research/peers-dem-bench.md: 3.85e-5 s at E = 10 MPa, 3.85e-6 s at 1 GPa.
-        let m = Material { young: 1e7, poisson: 0.3, density: 1170.0, ..Material::default() };
+        let m = Material {
+            young: 1e7,
+            poisson: 0.3,
+            density: 1170.0,
+            ..Material::default()
+        };
         let t = rayleigh_time(0.65e-3, &m);
         assert!((t - 3.85e-5).abs() < 0.01e-5, "{t}");
     }

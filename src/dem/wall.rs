@@ -150,13 +150,24 @@ impl Wall {
         self.velocity = match motion {
             WallMotion::Fixed => Vector::zeros(),
             WallMotion::Velocity(v) => v,
-            WallMotion::Sine { amplitude, frequency, phase, t0 } => {
+            WallMotion::Sine {
+                amplitude,
+                frequency,
+                phase,
+                t0,
+            } => {
                 let w = 2.0 * std::f64::consts::PI * frequency;
                 amplitude * w * (w * (now - t0) + phase).cos()
             }
             WallMotion::External => self.velocity,
         };
-        if let WallMotion::Sine { amplitude, frequency, phase, t0 } = motion {
+        if let WallMotion::Sine {
+            amplitude,
+            frequency,
+            phase,
+            t0,
+        } = motion
+        {
             // Referred to its rest position: origin_0 is where sin() = 0.
             let w = 2.0 * std::f64::consts::PI * frequency;
             self.origin_0 = self.origin - amplitude * (w * (now - t0) + phase).sin();
@@ -177,7 +188,12 @@ impl Wall {
                 self.origin = self.origin_0 + v * (t - self.motion_start);
                 self.velocity = v;
             }
-            WallMotion::Sine { amplitude, frequency, phase, t0 } => {
+            WallMotion::Sine {
+                amplitude,
+                frequency,
+                phase,
+                t0,
+            } => {
                 let w = 2.0 * std::f64::consts::PI * frequency;
                 let arg = w * (t - t0) + phase;
                 self.origin = self.origin_0 + amplitude * arg.sin();
@@ -195,7 +211,11 @@ impl Wall {
             WallShape::Plane { normal } => {
                 let h = rel.dot(&normal);
                 let delta = r - h;
-                (delta > 0.0).then(|| WallTouch { delta, normal: -normal, radius: r })
+                (delta > 0.0).then(|| WallTouch {
+                    delta,
+                    normal: -normal,
+                    radius: r,
+                })
             }
             WallShape::Disk { normal, radius } => {
                 let h = rel.dot(&normal);
@@ -204,10 +224,18 @@ impl Wall {
                     return None;
                 }
                 let lateral = rel - normal * h;
-                (lateral.norm_squared() <= radius * radius)
-                    .then(|| WallTouch { delta, normal: -normal, radius: r })
+                (lateral.norm_squared() <= radius * radius).then(|| WallTouch {
+                    delta,
+                    normal: -normal,
+                    radius: r,
+                })
             }
-            WallShape::Cylinder { axis, radius, inside, half_length } => {
+            WallShape::Cylinder {
+                axis,
+                radius,
+                inside,
+                half_length,
+            } => {
                 let along = rel.dot(&axis);
                 if let Some(hl) = half_length {
                     if along.abs() > hl {
@@ -222,14 +250,22 @@ impl Wall {
                         return None;
                     }
                     let across = 1.0 / (1.0 / r - 1.0 / radius);
-                    Some(WallTouch { delta, normal: radial / rho, radius: (across * r).sqrt() })
+                    Some(WallTouch {
+                        delta,
+                        normal: radial / rho,
+                        radius: (across * r).sqrt(),
+                    })
                 } else {
                     let delta = radius + r - rho;
                     if delta <= 0.0 || rho == 0.0 {
                         return None;
                     }
                     let across = 1.0 / (1.0 / r + 1.0 / radius);
-                    Some(WallTouch { delta, normal: -radial / rho, radius: (across * r).sqrt() })
+                    Some(WallTouch {
+                        delta,
+                        normal: -radial / rho,
+                        radius: (across * r).sqrt(),
+                    })
                 }
             }
             WallShape::HalfCylinder { axis, radius, side } => {
@@ -247,7 +283,11 @@ impl Wall {
                     return None;
                 }
                 let across = 1.0 / (1.0 / r - 1.0 / radius);
-                Some(WallTouch { delta, normal: radial / rho, radius: (across * r).sqrt() })
+                Some(WallTouch {
+                    delta,
+                    normal: radial / rho,
+                    radius: (across * r).sqrt(),
+                })
             }
         }
     }
@@ -258,7 +298,12 @@ impl Wall {
         let rel = x - self.origin;
         match self.shape {
             WallShape::Plane { normal } | WallShape::Disk { normal, .. } => rel.dot(&normal) - r,
-            WallShape::Cylinder { axis, radius, inside, .. } => {
+            WallShape::Cylinder {
+                axis,
+                radius,
+                inside,
+                ..
+            } => {
                 let rho = (rel - axis * rel.dot(&axis)).norm();
                 if inside {
                     radius - rho - r
@@ -301,7 +346,10 @@ impl WallSet {
 
     /// Looks a wall up by name.
     pub fn find(&self, name: &str) -> Option<WallId> {
-        self.walls.iter().position(|w| w.name == name).map(|i| WallId(i as u32))
+        self.walls
+            .iter()
+            .position(|w| w.name == name)
+            .map(|i| WallId(i as u32))
     }
 
     /// The wall with this id.
@@ -334,7 +382,9 @@ mod tests {
     fn plane_overlap_and_normal() {
         let w = Wall::new(
             "floor",
-            WallShape::Plane { normal: vector(0.0, 0.0, 1.0) },
+            WallShape::Plane {
+                normal: vector(0.0, 0.0, 1.0),
+            },
             MaterialId(0),
             Vector::zeros(),
         );
@@ -349,7 +399,12 @@ mod tests {
         let axis = vector(0.0, 0.0, 1.0);
         let cup = Wall::new(
             "mould",
-            WallShape::Cylinder { axis, radius: 0.025, inside: true, half_length: None },
+            WallShape::Cylinder {
+                axis,
+                radius: 0.025,
+                inside: true,
+                half_length: None,
+            },
             MaterialId(0),
             Vector::zeros(),
         );
@@ -393,7 +448,9 @@ mod tests {
     fn sine_motion_is_continuous_when_started_mid_stroke() {
         let mut w = Wall::new(
             "table",
-            WallShape::Plane { normal: vector(0.0, 0.0, 1.0) },
+            WallShape::Plane {
+                normal: vector(0.0, 0.0, 1.0),
+            },
             MaterialId(0),
             vector(0.0, 0.0, 0.1),
         );

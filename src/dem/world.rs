@@ -202,7 +202,10 @@ pub struct World {
 impl World {
     /// An empty world with the given parameters.
     pub fn new(params: WorldParams) -> World {
-        World { params, ..World::default() }
+        World {
+            params,
+            ..World::default()
+        }
     }
 
     /// Adds a material.
@@ -274,7 +277,11 @@ impl World {
 
     /// Smallest sphere radius [m] (infinite when there are none).
     pub fn min_radius(&self) -> Real {
-        self.spheres.radius.iter().copied().fold(Real::INFINITY, Real::min)
+        self.spheres
+            .radius
+            .iter()
+            .copied()
+            .fold(Real::INFINITY, Real::min)
     }
 
     /// Largest sphere radius [m] (0 when there are none).
@@ -325,7 +332,9 @@ impl World {
     pub fn potential_energy(&self) -> Real {
         let g = self.params.gravity;
         let b = &self.bodies;
-        (0..b.len()).map(|i| -b.mass[i] * g.dot(&b.position[i])).sum()
+        (0..b.len())
+            .map(|i| -b.mass[i] * g.dot(&b.position[i]))
+            .sum()
     }
 
     /// Total mass of all bodies [kg].

@@ -16,8 +16,13 @@
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64;
 
-use crate::dem::pour::{pour, settle, CylinderRegion, PourParams, PourError, SettleError, SettleParams};
-use crate::dem::{BodyState, BodyTemplate, TemplateId, Material, Pipeline, Shape, Wall, WallShape, World, WorldParams};
+use crate::dem::pour::{
+    pour, settle, CylinderRegion, PourError, PourParams, SettleError, SettleParams,
+};
+use crate::dem::{
+    BodyState, BodyTemplate, Material, Pipeline, Shape, TemplateId, Wall, WallShape, World,
+    WorldParams,
+};
 use crate::math::{vector, Real};
 
 /// Sphere diameter of the bench scenes [m].
@@ -65,7 +70,11 @@ pub enum PrepareError {
 
 /// The empty container world shared by both scenes: material, cylinder, floor.
 pub fn container_world() -> World {
-    let params = WorldParams { dt: 5e-6, skin: 0.2 * D, ..WorldParams::default() };
+    let params = WorldParams {
+        dt: 5e-6,
+        skin: 0.2 * D,
+        ..WorldParams::default()
+    };
     let mut world = World::new(params);
     let grain = Material {
         name: "grain".into(),
@@ -75,7 +84,11 @@ pub fn container_world() -> World {
         friction: 0.5,
         restitution: 0.5,
     };
-    let slick = Material { name: "cylinder".into(), friction: 0.0, ..grain.clone() };
+    let slick = Material {
+        name: "cylinder".into(),
+        friction: 0.0,
+        ..grain.clone()
+    };
     let g = world.add_material(grain).expect("valid material");
     let c = world.add_material(slick).expect("valid material");
     world.add_wall(Wall::new(
@@ -91,7 +104,9 @@ pub fn container_world() -> World {
     ));
     world.add_wall(Wall::new(
         "floor",
-        WallShape::Plane { normal: vector(0.0, 0.0, 1.0) },
+        WallShape::Plane {
+            normal: vector(0.0, 0.0, 1.0),
+        },
         g,
         vector(0.0, 0.0, 0.0),
     ));
@@ -173,7 +188,11 @@ pub fn initial(scene: BenchScene, seed: u64) -> Result<World, PrepareError> {
 /// - Z clumps: 0.3 s of free fall and first impacts, then a viscous phase (damping rate
 ///   50 1/s) until the mean kinetic energy per clump is below 1e-10 J; the clump bed is
 ///   held by entanglement and friction and stays put when the damping is removed.
-pub fn prepare(scene: BenchScene, seed: u64, pipeline: &mut Pipeline) -> Result<World, PrepareError> {
+pub fn prepare(
+    scene: BenchScene,
+    seed: u64,
+    pipeline: &mut Pipeline,
+) -> Result<World, PrepareError> {
     let mut world = initial(scene, seed)?;
     match scene {
         BenchScene::Spheres20k => {
@@ -188,7 +207,9 @@ pub fn prepare(scene: BenchScene, seed: u64, pipeline: &mut Pipeline) -> Result<
         }
         BenchScene::Z1000 => {
             world.params.dt = 2e-5;
-            pipeline.run(&mut world, 15_000).map_err(SettleError::from)?;
+            pipeline
+                .run(&mut world, 15_000)
+                .map_err(SettleError::from)?;
             world.params.viscous_damping = 50.0;
             let p = SettleParams {
                 kinetic_energy_per_body: 1e-10,

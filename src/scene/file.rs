@@ -699,6 +699,9 @@ mod tests {
             "t.toml:3:1: simulation.dtt: unknown key; allowed keys: duration, dt, \
              rayleigh_fraction, gravity, skin, threads, seed, max_overlap, viscous_damping"
         );
+        // A key that happens to end its table's name ("n" in "simulation").
+        assert!(err("[simulation]\nduration = 1\nn = 2\n")
+            .starts_with("t.toml:3:1: simulation.n: unknown key"));
         assert_eq!(
             err("sim = 1\n[simulation]\nduration = 1\n"),
             "t.toml:1:1: sim: unknown key; allowed keys: title, simulation, material, shape, \

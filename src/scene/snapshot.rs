@@ -86,16 +86,24 @@ impl Reader<'_> {
         Ok(a)
     }
     fn u16(&mut self) -> Result<u16, SnapshotError> {
-        Ok(u16::from_le_bytes(self.take(2)?.try_into().expect("2 bytes")))
+        Ok(u16::from_le_bytes(
+            self.take(2)?.try_into().expect("2 bytes"),
+        ))
     }
     fn u32(&mut self) -> Result<u32, SnapshotError> {
-        Ok(u32::from_le_bytes(self.take(4)?.try_into().expect("4 bytes")))
+        Ok(u32::from_le_bytes(
+            self.take(4)?.try_into().expect("4 bytes"),
+        ))
     }
     fn u64(&mut self) -> Result<u64, SnapshotError> {
-        Ok(u64::from_le_bytes(self.take(8)?.try_into().expect("8 bytes")))
+        Ok(u64::from_le_bytes(
+            self.take(8)?.try_into().expect("8 bytes"),
+        ))
     }
     fn f64(&mut self) -> Result<Real, SnapshotError> {
-        Ok(Real::from_le_bytes(self.take(8)?.try_into().expect("8 bytes")))
+        Ok(Real::from_le_bytes(
+            self.take(8)?.try_into().expect("8 bytes"),
+        ))
     }
     fn vec(&mut self) -> Result<Vector, SnapshotError> {
         Ok(Vector::new(self.f64()?, self.f64()?, self.f64()?))
@@ -110,7 +118,9 @@ pub fn restore(world: &mut World, data: &[u8]) -> Result<(), SnapshotError> {
         return Err(SnapshotError::Corrupt("not a granlab snapshot"));
     }
     if !world.bodies.is_empty() {
-        return Err(SnapshotError::Mismatch("the world already has bodies".into()));
+        return Err(SnapshotError::Mismatch(
+            "the world already has bodies".into(),
+        ));
     }
     let time = r.f64()?;
     let step = r.u64()?;
@@ -120,7 +130,9 @@ pub fn restore(world: &mut World, data: &[u8]) -> Result<(), SnapshotError> {
         let t = r.u32()?;
         let m = r.u16()?;
         if t as usize >= world.templates.len() || m as usize >= world.materials.len() {
-            return Err(SnapshotError::Mismatch(format!("unknown template {t} or material {m}")));
+            return Err(SnapshotError::Mismatch(format!(
+                "unknown template {t} or material {m}"
+            )));
         }
         let position = r.vec()?;
         let velocity = r.vec()?;
@@ -130,7 +142,12 @@ pub fn restore(world: &mut World, data: &[u8]) -> Result<(), SnapshotError> {
         let id = world.add_body(
             TemplateId(t),
             MaterialId(m),
-            BodyState { position, orientation, velocity, angular_velocity: Vector::zeros() },
+            BodyState {
+                position,
+                orientation,
+                velocity,
+                angular_velocity: Vector::zeros(),
+            },
         );
         let b = id.0 as usize;
         world.bodies.angular_momentum[b] = l;
@@ -176,7 +193,9 @@ pub fn restore(world: &mut World, data: &[u8]) -> Result<(), SnapshotError> {
         world.spheres.arm[s] = arm;
         world.spheres.position[s] = world.bodies.position[b] + arm;
     }
-    world.contacts.restore_history(ns, pairs, hist_walls, wall_hist);
+    world
+        .contacts
+        .restore_history(ns, pairs, hist_walls, wall_hist);
     for (b, (f, t)) in forces.into_iter().enumerate() {
         world.bodies.force[b] = f;
         world.bodies.torque[b] = t;

@@ -240,7 +240,7 @@ pub(super) fn data_error(source: &Source, e: &toml::de::Error) -> SceneError {
             format!("allowed keys: {}", expected.join(", "))
         };
         // The span is the key itself, so `at` already ends with it.
-        let path = if at.ends_with(&key) {
+        let path = if at == key || at.ends_with(&format!(".{key}")) {
             at
         } else {
             join(&at, &key)
