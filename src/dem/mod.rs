@@ -1,8 +1,8 @@
 //! The physics core: rigid multi-sphere bodies, Hertz-Mindlin contacts, walls, the
 //! integrator and the step pipeline. No tokio, no I/O, no MCAP: a world steps in a plain loop.
 //!
-//! - [`shape`]: particle shapes (Z family, rod, sphere, user lists) and their exact mass
-//!   properties;
+//! - [`shape`]: particle shapes (Z family, rod, sphere, user lists);
+//! - [`mass`]: exact mass properties of sphere unions, and body templates;
 //! - [`material`], [`restitution`], [`contact`]: materials, pair coefficients and the
 //!   contact law;
 //! - [`wall`]: planes, disks, cylinders and mould halves with prescribed motion;

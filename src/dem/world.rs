@@ -197,6 +197,10 @@ pub struct World {
     pub step: u64,
     /// Whether `force`/`torque` of the bodies are those of the current state.
     pub(crate) forces_current: bool,
+    /// Smallest sphere radius and smallest Rayleigh time so far, kept up to date by
+    /// [`World::add_body`] (the step reads them every step).
+    min_radius_cache: Option<Real>,
+    rayleigh_cache: Option<Real>,
 }
 
 impl World {
@@ -259,6 +263,13 @@ impl World {
         b.sphere_count.push(t.spheres.len() as u32);
         b.template.push(template);
         b.isotropic.push(isotropic);
+        let mat = self.materials.get(material).clone();
+        for sp in &t.spheres {
+            let r = self.min_radius_cache.map_or(sp.radius, |m| m.min(sp.radius));
+            self.min_radius_cache = Some(r);
+            let tr = timestep::rayleigh_time(sp.radius, &mat);
+            self.rayleigh_cache = Some(self.rayleigh_cache.map_or(tr, |m| m.min(tr)));
+        }
         let s = &mut self.spheres;
         for sp in &t.spheres {
             let arm = q * sp.centre;
@@ -309,12 +320,7 @@ impl World {
 
     /// The smallest Rayleigh time over all spheres [s] (see [`timestep::rayleigh_time`]).
     pub fn rayleigh_time(&self) -> Real {
-        let mut best = Real::INFINITY;
-        for (r, m) in self.spheres.radius.iter().zip(&self.spheres.material) {
-            let mat = self.materials.get(*m);
-            best = best.min(timestep::rayleigh_time(*r, mat));
-        }
-        best
+        self.rayleigh_cache.unwrap_or(Real::INFINITY)
     }
 
     /// Translational plus rotational kinetic energy of all bodies [J].
