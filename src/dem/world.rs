@@ -265,7 +265,9 @@ impl World {
         b.isotropic.push(isotropic);
         let mat = self.materials.get(material).clone();
         for sp in &t.spheres {
-            let r = self.min_radius_cache.map_or(sp.radius, |m| m.min(sp.radius));
+            let r = self
+                .min_radius_cache
+                .map_or(sp.radius, |m| m.min(sp.radius));
             self.min_radius_cache = Some(r);
             let tr = timestep::rayleigh_time(sp.radius, &mat);
             self.rayleigh_cache = Some(self.rayleigh_cache.map_or(tr, |m| m.min(tr)));
