@@ -315,9 +315,12 @@ impl Pipeline {
                             material: material[g],
                         };
                     } else {
+                        // One rotation matrix per body is cheaper than a quaternion product
+                        // per sphere.
+                        let rot = q[k].to_rotation_matrix();
                         for t in s0..s0 + ns {
                             let g = base + t;
-                            let arm = q[k] * local[g];
+                            let arm = rot * local[g];
                             pa[t] = arm;
                             px[t] = x[k] + arm;
                             pg[t] = Geo {
@@ -756,6 +759,21 @@ fn check_finite(world: &World) -> Result<(), BlowUp> {
     Ok(())
 }
 
+/// `(sin x, cos x)`. Rotation angles per step are tiny, where the Taylor series to x^7 / x^8
+/// is exact to below half an ulp (|x| < 1e-2: the first omitted terms are below 3e-21 of
+/// the result) and several times cheaper than the library call; larger angles use it.
+#[inline]
+fn sin_cos(x: Real) -> (Real, Real) {
+    if x.abs() < 1e-2 {
+        let x2 = x * x;
+        let s = x * (1.0 - x2 / 6.0 * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0)));
+        let c = 1.0 - x2 / 2.0 * (1.0 - x2 / 12.0 * (1.0 - x2 / 30.0 * (1.0 - x2 / 56.0)));
+        (s, c)
+    } else {
+        x.sin_cos()
+    }
+}
+
 /// Free rotation of a rigid body over `dt`: returns the new orientation and world angular
 /// velocity. `l` is the world angular momentum (unchanged by free rotation), `inertia` the
 /// principal moments.
@@ -770,7 +788,7 @@ pub(crate) fn rotate_free(
     let mut quat = *q.quaternion();
     let sub = |axis: usize, h: Real, lb: &mut Vector, quat: &mut nalgebra::Quaternion<Real>| {
         let theta = h * lb[axis] / inertia[axis];
-        let (s, c) = (0.5 * theta).sin_cos();
+        let (s, c) = sin_cos(0.5 * theta);
         // q <- q * rot_axis(theta); lb <- rot_axis(-theta) lb.
         let mut r = nalgebra::Quaternion::new(c, 0.0, 0.0, 0.0);
         r[axis] = s; // Quaternion indexing: [i, j, k, w]

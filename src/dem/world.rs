@@ -62,6 +62,18 @@ pub struct BodySet {
 }
 
 impl BodySet {
+    /// World angular velocity of body `i` from its angular momentum and orientation [rad/s],
+    /// computed exactly as the integrator does.
+    pub fn angular_velocity_of(&self, i: usize) -> Vector {
+        let l = self.angular_momentum[i];
+        if self.isotropic[i] {
+            l * self.inv_inertia[i].x
+        } else {
+            let q = &self.orientation[i];
+            q * (q.inverse() * l).component_mul(&self.inv_inertia[i])
+        }
+    }
+
     /// Number of bodies.
     pub fn len(&self) -> usize {
         self.position.len()
@@ -147,6 +159,14 @@ impl Default for WorldParams {
             viscous_damping: 0.0,
         }
     }
+}
+
+/// A sphere's offset from its body's centre of mass in the world frame, computed the one
+/// way the whole engine uses (through the rotation matrix), so that spheres placed by
+/// [`World::add_body`], by a snapshot and by the drift agree to the last bit.
+#[inline]
+pub fn arm_of(orientation: &Rotation, local: &Vector) -> Vector {
+    orientation.to_rotation_matrix() * local
 }
 
 /// Initial kinematic state of a new body.
@@ -274,7 +294,7 @@ impl World {
         }
         let s = &mut self.spheres;
         for sp in &t.spheres {
-            let arm = q * sp.centre;
+            let arm = arm_of(&q, &sp.centre);
             s.position.push(state.position + arm);
             s.radius.push(sp.radius);
             s.inv_body_mass.push(1.0 / t.mass);
@@ -410,7 +430,7 @@ impl World {
         let first = b.first_sphere[i] as usize;
         let n = b.sphere_count[i] as usize;
         for s in first..first + n {
-            let arm = state.orientation * self.spheres.local[s];
+            let arm = arm_of(&state.orientation, &self.spheres.local[s]);
             self.spheres.arm[s] = arm;
             self.spheres.position[s] = state.position + arm;
         }

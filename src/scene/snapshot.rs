@@ -151,12 +151,7 @@ pub fn restore(world: &mut World, data: &[u8]) -> Result<(), SnapshotError> {
         );
         let b = id.0 as usize;
         world.bodies.angular_momentum[b] = l;
-        let inertia = world.bodies.inertia[b];
-        world.bodies.angular_velocity[b] = if world.bodies.isotropic[b] {
-            l / inertia.x
-        } else {
-            orientation * (orientation.inverse() * l).component_div(&inertia)
-        };
+        world.bodies.angular_velocity[b] = world.bodies.angular_velocity_of(b);
         forces.push((r.vec()?, r.vec()?));
     }
     let nw = r.u64()? as usize;
@@ -188,7 +183,7 @@ pub fn restore(world: &mut World, data: &[u8]) -> Result<(), SnapshotError> {
         let arm = if world.bodies.isotropic[b] && world.bodies.sphere_count[b] == 1 {
             world.spheres.local[s]
         } else {
-            world.bodies.orientation[b] * world.spheres.local[s]
+            crate::dem::world::arm_of(&world.bodies.orientation[b], &world.spheres.local[s])
         };
         world.spheres.arm[s] = arm;
         world.spheres.position[s] = world.bodies.position[b] + arm;
