@@ -264,9 +264,8 @@ impl Pipeline {
         let sg = split_at(&mut self.geo, &offsets);
         let (local, radius, inv_m, material) = (&s.local, &s.radius, &s.inv_body_mass, &s.material);
         let b = &mut world.bodies;
-        let (inv_mass, inertia, inv_inertia, force, torque, iso) = (
+        let (inv_mass, inv_inertia, force, torque, iso) = (
             &b.inv_mass,
-            &b.inertia,
             &b.inv_inertia,
             &b.force,
             &b.torque,
@@ -296,7 +295,7 @@ impl Pipeline {
                     if iso[i] {
                         w[k] = l[k] * inv_inertia[i].x;
                     } else {
-                        let (qn, wn) = rotate_free(&q[k], &l[k], &inertia[i], dt);
+                        let (qn, wn) = rotate_free(&q[k], &l[k], &inv_inertia[i], dt);
                         q[k] = qn;
                         w[k] = wn;
                     }
@@ -766,8 +765,11 @@ fn check_finite(world: &World) -> Result<(), BlowUp> {
 fn sin_cos(x: Real) -> (Real, Real) {
     if x.abs() < 1e-2 {
         let x2 = x * x;
-        let s = x * (1.0 - x2 / 6.0 * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0)));
-        let c = 1.0 - x2 / 2.0 * (1.0 - x2 / 12.0 * (1.0 - x2 / 30.0 * (1.0 - x2 / 56.0)));
+        let s =
+            x * (1.0 - x2 * (1.0 / 6.0) * (1.0 - x2 * (1.0 / 20.0) * (1.0 - x2 * (1.0 / 42.0))));
+        let c = 1.0
+            - x2 * 0.5
+                * (1.0 - x2 * (1.0 / 12.0) * (1.0 - x2 * (1.0 / 30.0) * (1.0 - x2 * (1.0 / 56.0))));
         (s, c)
     } else {
         x.sin_cos()
@@ -781,33 +783,37 @@ fn sin_cos(x: Real) -> (Real, Real) {
 pub(crate) fn rotate_free(
     q: &Rotation,
     l: &Vector,
-    inertia: &Vector,
+    inv_inertia: &Vector,
     dt: Real,
 ) -> (Rotation, Vector) {
     let mut lb = q.inverse() * l;
-    let mut quat = *q.quaternion();
-    let sub = |axis: usize, h: Real, lb: &mut Vector, quat: &mut nalgebra::Quaternion<Real>| {
-        let theta = h * lb[axis] / inertia[axis];
+    let qq = q.quaternion();
+    // (w, v) with v = (i, j, k).
+    let (mut w, mut v) = (qq.w, Vector::new(qq.i, qq.j, qq.k));
+    let mut sub = |axis: usize, h: Real| {
+        let theta = h * lb[axis] * inv_inertia[axis];
         let (s, c) = sin_cos(0.5 * theta);
-        // q <- q * rot_axis(theta); lb <- rot_axis(-theta) lb.
-        let mut r = nalgebra::Quaternion::new(c, 0.0, 0.0, 0.0);
-        r[axis] = s; // Quaternion indexing: [i, j, k, w]
-        *quat *= r;
-        // sin and cos of the full angle from those of the half angle.
-        let (st, ct) = (2.0 * s * c, c * c - s * s);
         let (a, b) = ((axis + 1) % 3, (axis + 2) % 3);
+        // q <- q * (c + s e_axis), the Hamilton product written out for a unit axis.
+        let (vk, va, vb) = (v[axis], v[a], v[b]);
+        v[axis] = c * vk + w * s;
+        v[a] = c * va + vb * s;
+        v[b] = c * vb - va * s;
+        w = c * w - vk * s;
+        // lb <- rot_axis(-theta) lb, with sin and cos of the full angle from the half angle.
+        let (st, ct) = (2.0 * s * c, c * c - s * s);
         let (ua, ub) = (lb[a], lb[b]);
         lb[a] = ct * ua + st * ub;
         lb[b] = -st * ua + ct * ub;
     };
-    sub(0, 0.5 * dt, &mut lb, &mut quat);
-    sub(1, 0.5 * dt, &mut lb, &mut quat);
-    sub(2, dt, &mut lb, &mut quat);
-    sub(1, 0.5 * dt, &mut lb, &mut quat);
-    sub(0, 0.5 * dt, &mut lb, &mut quat);
-    let qn = Rotation::new_normalize(quat);
-    let w = qn * lb.component_div(inertia);
-    (qn, w)
+    sub(0, 0.5 * dt);
+    sub(1, 0.5 * dt);
+    sub(2, dt);
+    sub(1, 0.5 * dt);
+    sub(0, 0.5 * dt);
+    let qn = Rotation::new_normalize(nalgebra::Quaternion::new(w, v.x, v.y, v.z));
+    let wn = qn * lb.component_mul(inv_inertia);
+    (qn, wn)
 }
 
 /// Splits `data` at the given ascending offsets (the first is 0, the last `data.len()`)
