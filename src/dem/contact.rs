@@ -10,9 +10,12 @@
 //! - tangential: a Mindlin no-slip spring of stiffness `k_t = 8 G* sqrt(R* delta)` acting on
 //!   the accumulated tangential displacement `xi` (kept per contact), with viscous damping
 //!   `alpha sqrt(2/3 m* k_t)` (the same ratio to the critical value as the normal part, as in
-//!   LIGGGHTS' `tangential history`). Each step `xi` is first turned into the current tangent
-//!   plane, keeping its length (as LAMMPS `pair granular` does), then incremented by
-//!   `v_t dt`;
+//!   LIGGGHTS' `tangential history`). Each step `xi` is first projected into the current
+//!   tangent plane (as LAMMPS `gran/hertz/history` does), then incremented by `v_t dt`. The
+//!   projection shortens `xi` by a factor `cos(theta)` for a normal turning by `theta` in a
+//!   step, i.e. by `theta^2 / 2`: with `theta = w dt ~ 1e-4` that is 5e-9 per step, below
+//!   what the magnitude-preserving rescale (LAMMPS `pair granular`) is worth its square root
+//!   and division in the hottest loop;
 //! - Coulomb: if `|F_t| > mu F_n` the tangential force is scaled back to `mu F_n` and the
 //!   spring is reset to `xi = -F_t / k_t`, so that it holds exactly the sliding force.
 //!
@@ -57,15 +60,7 @@ pub(crate) fn hertz_mindlin(
     let fn_mag = (f_el + c.normal_damping_factor * root * vn).max(0.0);
     let vt = v_rel - normal * vn;
     let mut xi = *history;
-    let xn = xi.dot(normal);
-    if xn != 0.0 {
-        let len2 = xi.norm_squared();
-        xi -= normal * xn;
-        let t2 = xi.norm_squared();
-        if t2 > 0.0 {
-            xi *= (len2 / t2).sqrt();
-        }
-    }
+    xi -= normal * xi.dot(normal);
     xi += vt * dt;
     let kt = c.tangential_factor * sqrt_rd;
     let damp_t = c.tangential_damping_factor * root;
