@@ -154,8 +154,6 @@ pub struct Pipeline {
     no_walls: Vec<Vector>,
     neighbor: NeighborScratch,
     pair_out: Vec<PairOut>,
-    /// Per listed pair: 1 when it touched at the last evaluation (its `pair_out` is valid).
-    pair_touch: Vec<u8>,
     geo: Vec<Geo>,
     kin: Vec<Kin>,
     sphere_force: Vec<Vector>,
@@ -181,7 +179,6 @@ impl Pipeline {
             no_walls: Vec::new(),
             neighbor: NeighborScratch::default(),
             pair_out: Vec::new(),
-            pair_touch: Vec::new(),
             geo: Vec::new(),
             kin: Vec::new(),
             sphere_force: Vec::new(),
@@ -405,7 +402,6 @@ impl Pipeline {
         let n = world.spheres.len();
         let np = world.contacts.pair_i.len();
         self.pair_out.resize(np, PairOut::default());
-        self.pair_touch.resize(np, 0);
         self.sphere_force.resize(n, Vector::zeros());
         self.sphere_torque.resize(n, Vector::zeros());
         if !kick || self.kin.len() != n {
@@ -430,7 +426,6 @@ impl Pipeline {
         // The higher sphere's shares go straight to their slot in the grouping by higher
         // sphere, so that the body pass reads them sequentially.
         let out_slots = SlotWriter::new(&mut self.pair_out);
-        let touch_slots = SlotWriter::new(&mut self.pair_touch);
         let rev_slot = &cs.rev_slot;
         let whist: &mut [Vector] = if nw == 0 {
             &mut self.no_walls
@@ -469,7 +464,7 @@ impl Pipeline {
                         let rs = ri + rj;
                         if d2 >= rs * rs {
                             hist[q] = Vector::zeros();
-                            touch_slots.write(rev_slot[p] as usize, 0);
+                            out_slots.write(rev_slot[p] as usize, PairOut::default());
                             continue;
                         }
                         // One division gives 1/dist, m* and R*.
@@ -507,7 +502,6 @@ impl Pipeline {
                                 torque: tq * lj,
                             },
                         );
-                        touch_slots.write(slot, 1);
                         st.touching += 1;
                         st.energy += cf.energy;
                         let r_min = ri.min(rj);
@@ -632,7 +626,7 @@ impl Pipeline {
         let visc = world.params.viscous_damping;
         let s = &world.spheres;
         let rev_start = &world.contacts.rev_start;
-        let (pair_out, pair_touch) = (&self.pair_out, &self.pair_touch);
+        let pair_out = &self.pair_out;
         let (sf, st) = (&self.sphere_force, &self.sphere_torque);
         let b = &mut world.bodies;
         let (first, count, mass) = (&b.first_sphere, &b.sphere_count, &b.mass);
@@ -655,12 +649,10 @@ impl Pipeline {
                         let mut fs = sf[sidx];
                         let mut ts = st[sidx];
                         let slots = rev_start[sidx] as usize..rev_start[sidx + 1] as usize;
-                        for (o, &touched) in pair_out[slots.clone()].iter().zip(&pair_touch[slots])
-                        {
-                            if touched != 0 {
-                                fs += o.force;
-                                ts += o.torque;
-                            }
+                        // Pairs that do not touch hold zeros: no branch here.
+                        for o in &pair_out[slots] {
+                            fs += o.force;
+                            ts += o.torque;
                         }
                         fb += fs;
                         tb += ts + s.arm[sidx].cross(&fs);
