@@ -89,7 +89,13 @@ impl ContactSet {
     }
 
     /// Whether the list must be rebuilt before forces are evaluated.
-    pub(crate) fn needs_rebuild(&self, spheres: &SphereSet, walls: &WallSet, skin: Real) -> bool {
+    pub(crate) fn needs_rebuild(
+        &self,
+        spheres: &SphereSet,
+        walls: &WallSet,
+        skin: Real,
+        max_displacement: Option<Real>,
+    ) -> bool {
         if !self.valid
             || self.skin != skin
             || self.ref_position.len() != spheres.len()
@@ -97,18 +103,10 @@ impl ContactSet {
         {
             return true;
         }
-        let max2 = spheres
-            .position
-            .par_chunks(SPHERE_CHUNK)
-            .zip(self.ref_position.par_chunks(SPHERE_CHUNK))
-            .map(|(p, r)| {
-                p.iter()
-                    .zip(r)
-                    .map(|(a, b)| (a - b).norm_squared())
-                    .fold(0.0, Real::max)
-            })
-            .reduce(|| 0.0, Real::max);
-        let max_sphere = max2.sqrt();
+        let max_sphere = match max_displacement {
+            Some(d) => d,
+            None => self.max_displacement(&spheres.position),
+        };
         if 2.0 * max_sphere > skin {
             return true;
         }
@@ -120,6 +118,26 @@ impl ContactSet {
             .map(|(w, r)| (w.origin - r).norm())
             .fold(0.0, Real::max);
         max_sphere + max_wall > skin
+    }
+
+    /// Largest distance of any sphere from where it was at the last build [m].
+    pub(crate) fn max_displacement(&self, position: &[Vector]) -> Real {
+        position
+            .par_chunks(SPHERE_CHUNK)
+            .zip(self.ref_position.par_chunks(SPHERE_CHUNK))
+            .map(|(p, r)| {
+                p.iter()
+                    .zip(r)
+                    .map(|(a, b)| (a - b).norm_squared())
+                    .fold(0.0, Real::max)
+            })
+            .reduce(|| 0.0, Real::max)
+            .sqrt()
+    }
+
+    /// Sphere positions at the last build (empty before the first).
+    pub(crate) fn reference_positions(&self) -> &[Vector] {
+        &self.ref_position
     }
 
     /// Rebuilds the pair list and the wall masks, carrying tangential history over.

@@ -133,6 +133,9 @@ struct ChunkStats {
 struct BodyFlag {
     non_finite: Option<(u32, &'static str)>,
     too_far: Option<(u32, Real)>,
+    /// Largest squared distance of a sphere of the chunk from its place at the last
+    /// neighbour-list build [m^2].
+    max_disp2: Real,
 }
 
 /// Counters of a run.
@@ -159,6 +162,9 @@ pub struct Pipeline {
     sphere_force: Vec<Vector>,
     sphere_torque: Vec<Vector>,
     last_check: Option<(u64, Real, Real)>,
+    /// Largest sphere displacement since the last list build, measured by the last drift
+    /// (None: measure it again).
+    max_displacement: Option<Real>,
     /// Counters.
     pub stats: EngineStats,
 }
@@ -184,6 +190,7 @@ impl Pipeline {
             sphere_force: Vec::new(),
             sphere_torque: Vec::new(),
             last_check: None,
+            max_displacement: None,
             stats: EngineStats::default(),
         }
     }
@@ -252,6 +259,8 @@ impl Pipeline {
             .map(|c| world.bodies.first_sphere[c * BODY_CHUNK] as usize)
             .chain(std::iter::once(world.spheres.len()))
             .collect();
+        let reference = world.contacts.reference_positions();
+        let track = reference.len() == world.spheres.len();
         let s = &mut world.spheres;
         let sx = split_at(&mut s.position, &offsets);
         let sa = split_at(&mut s.arm, &offsets);
@@ -300,6 +309,10 @@ impl Pipeline {
                         // A plain sphere: its arm is the (zero) local offset, set once.
                         let g = base + s0;
                         px[s0] = x[k] + pa[s0];
+                        if track {
+                            flag.max_disp2 =
+                                flag.max_disp2.max((px[s0] - reference[g]).norm_squared());
+                        }
                         pg[s0] = Geo {
                             x: px[s0],
                             r: radius[g],
@@ -319,6 +332,10 @@ impl Pipeline {
                             let arm = rot * local[g];
                             pa[t] = arm;
                             px[t] = x[k] + arm;
+                            if track {
+                                flag.max_disp2 =
+                                    flag.max_disp2.max((px[t] - reference[g]).norm_squared());
+                            }
                             pg[t] = Geo {
                                 x: px[t],
                                 r: radius[g],
@@ -355,6 +372,17 @@ impl Pipeline {
                 flag
             })
             .collect();
+        self.max_displacement = if track {
+            Some(
+                flags
+                    .iter()
+                    .map(|f| f.max_disp2)
+                    .fold(0.0, Real::max)
+                    .sqrt(),
+            )
+        } else {
+            None
+        };
         for f in &flags {
             if let Some((body, quantity)) = f.non_finite {
                 return Err(BlowUp::NonFinite {
@@ -390,9 +418,15 @@ impl Pipeline {
     fn forces(&mut self, world: &mut World, kick: bool, want_energy: bool) -> Result<(), BlowUp> {
         let dt = world.dt();
         let skin = world.skin();
+        // The drift measured the displacements; a force evaluation outside a step measures.
+        let moved = if kick {
+            self.max_displacement.take()
+        } else {
+            None
+        };
         if world
             .contacts
-            .needs_rebuild(&world.spheres, &world.walls, skin)
+            .needs_rebuild(&world.spheres, &world.walls, skin, moved)
         {
             world
                 .contacts
@@ -454,17 +488,22 @@ impl Pipeline {
                     let (inv_mi, mat_i) = (ki.inv_m, ki.material);
                     let mut f = Vector::zeros();
                     let mut t = Vector::zeros();
-                    for p in start[i] as usize..start[i + 1] as usize {
-                        let q = p - base;
-                        let j = pj[p] as usize;
+                    let (a, b) = (start[i] as usize, start[i + 1] as usize);
+                    let partners = pj[a..b]
+                        .iter()
+                        .zip(hist[a - base..b - base].iter_mut())
+                        .zip(&rev_slot[a..b]);
+                    for ((&j, h), &slot) in partners {
+                        let j = j as usize;
+                        let slot = slot as usize;
                         let gj = &geo[j];
                         let d = gj.x - xi;
                         let d2 = d.norm_squared();
                         let rj = gj.r;
                         let rs = ri + rj;
                         if d2 >= rs * rs {
-                            hist[q] = Vector::zeros();
-                            out_slots.write(rev_slot[p] as usize, PairOut::default());
+                            *h = Vector::zeros();
+                            out_slots.write(slot, PairOut::default());
                             continue;
                         }
                         // One division gives 1/dist, m* and R*.
@@ -487,14 +526,13 @@ impl Pipeline {
                             delta,
                             &nrm,
                             &v_rel,
-                            &mut hist[q],
+                            h,
                             dt,
                             want_energy,
                         );
                         let tq = nrm.cross(&cf.force);
                         f += cf.force;
                         t += tq * li;
-                        let slot = rev_slot[p] as usize;
                         out_slots.write(
                             slot,
                             PairOut {
@@ -506,7 +544,7 @@ impl Pipeline {
                         st.energy += cf.energy;
                         let r_min = ri.min(rj);
                         if delta > st.worst.0 * r_min {
-                            st.worst = (delta / r_min, i as u32, pj[p]);
+                            st.worst = (delta / r_min, i as u32, j as u32);
                         }
                     }
                     // A wall's history is non-zero only while touching, and a sphere whose
