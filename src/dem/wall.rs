@@ -242,31 +242,7 @@ impl Wall {
                         return None;
                     }
                 }
-                let radial = rel - axis * along;
-                let rho = radial.norm();
-                if inside {
-                    let delta = rho + r - radius;
-                    if delta <= 0.0 || rho == 0.0 {
-                        return None;
-                    }
-                    let across = 1.0 / (1.0 / r - 1.0 / radius);
-                    Some(WallTouch {
-                        delta,
-                        normal: radial / rho,
-                        radius: (across * r).sqrt(),
-                    })
-                } else {
-                    let delta = radius + r - rho;
-                    if delta <= 0.0 || rho == 0.0 {
-                        return None;
-                    }
-                    let across = 1.0 / (1.0 / r + 1.0 / radius);
-                    Some(WallTouch {
-                        delta,
-                        normal: -radial / rho,
-                        radius: (across * r).sqrt(),
-                    })
-                }
+                curved_touch(&(rel - axis * along), r, radius, inside)
             }
             WallShape::HalfCylinder { axis, radius, side } => {
                 let along = rel.dot(&axis);
@@ -277,17 +253,7 @@ impl Wall {
                 if d < 0.0 || (d == 0.0 && radial.dot(&axis.cross(&side)) <= 0.0) {
                     return None;
                 }
-                let rho = radial.norm();
-                let delta = rho + r - radius;
-                if delta <= 0.0 || rho == 0.0 {
-                    return None;
-                }
-                let across = 1.0 / (1.0 / r - 1.0 / radius);
-                Some(WallTouch {
-                    delta,
-                    normal: radial / rho,
-                    radius: (across * r).sqrt(),
-                })
+                curved_touch(&radial, r, radius, true)
             }
         }
     }
@@ -317,6 +283,33 @@ impl Wall {
             }
         }
     }
+}
+
+/// Contact of a sphere with a cylinder surface, given the sphere centre's offset from the
+/// axis (`radial`, perpendicular to it): touched from inside or outside.
+#[inline]
+fn curved_touch(radial: &Vector, r: Real, radius: Real, inside: bool) -> Option<WallTouch> {
+    let rho = radial.norm();
+    let delta = if inside {
+        rho + r - radius
+    } else {
+        radius + r - rho
+    };
+    if delta <= 0.0 || rho == 0.0 {
+        return None;
+    }
+    // Principal relative radius across the axis; along it the sphere's own radius.
+    let across = if inside {
+        1.0 / (1.0 / r - 1.0 / radius)
+    } else {
+        1.0 / (1.0 / r + 1.0 / radius)
+    };
+    let outward = radial / rho;
+    Some(WallTouch {
+        delta,
+        normal: if inside { outward } else { -outward },
+        radius: (across * r).sqrt(),
+    })
 }
 
 /// Where a sphere touches a wall.
