@@ -147,30 +147,21 @@ impl Wall {
         self.motion = motion;
         self.origin_0 = self.origin;
         self.motion_start = now;
-        self.velocity = match motion {
-            WallMotion::Fixed => Vector::zeros(),
-            WallMotion::Velocity(v) => v,
+        match motion {
+            WallMotion::Fixed => self.velocity = Vector::zeros(),
+            WallMotion::External => {}
+            WallMotion::Velocity(_) => self.advance_to(now),
             WallMotion::Sine {
                 amplitude,
                 frequency,
                 phase,
                 t0,
             } => {
-                let w = 2.0 * std::f64::consts::PI * frequency;
-                amplitude * w * (w * (now - t0) + phase).cos()
+                // Referred to its rest position: origin_0 is where sin() = 0.
+                let arg = 2.0 * std::f64::consts::PI * frequency * (now - t0) + phase;
+                self.origin_0 = self.origin - amplitude * arg.sin();
+                self.velocity = amplitude * (2.0 * std::f64::consts::PI * frequency) * arg.cos();
             }
-            WallMotion::External => self.velocity,
-        };
-        if let WallMotion::Sine {
-            amplitude,
-            frequency,
-            phase,
-            t0,
-        } = motion
-        {
-            // Referred to its rest position: origin_0 is where sin() = 0.
-            let w = 2.0 * std::f64::consts::PI * frequency;
-            self.origin_0 = self.origin - amplitude * (w * (now - t0) + phase).sin();
         }
     }
 
