@@ -13,9 +13,10 @@
 //! as for any symplectic scheme. Plain spheres (isotropic) need no orientation:
 //! `w = L / I`.
 //!
-//! Parallel work is done over fixed-size chunks of pairs, spheres and bodies, and every
-//! sum is taken in a fixed order (pairs in list order, then chunks in order): results are
-//! bitwise identical for any number of threads.
+//! Parallel work is done over fixed-size chunks of spheres and bodies, and every sum is
+//! taken in a fixed order (a sphere's pairs in list order, then its walls, then its shares
+//! as the higher sphere in pair order; chunk results in chunk order): results are bitwise
+//! identical for any number of threads.
 
 use rayon::prelude::*;
 
@@ -161,7 +162,6 @@ pub struct Pipeline {
     kin: Vec<Kin>,
     sphere_force: Vec<Vector>,
     sphere_torque: Vec<Vector>,
-    last_check: Option<(u64, Real, Real)>,
     /// Largest sphere displacement since the last list build, measured by the last drift
     /// (None: measure it again).
     max_displacement: Option<Real>,
@@ -189,7 +189,6 @@ impl Pipeline {
             kin: Vec::new(),
             sphere_force: Vec::new(),
             sphere_torque: Vec::new(),
-            last_check: None,
             max_displacement: None,
             stats: EngineStats::default(),
         }
@@ -725,11 +724,11 @@ impl Pipeline {
 
     /// Energy balance between two checks: mechanical energy must not rise by more than the
     /// walls put in (damping, friction and the force clamp only remove energy).
-    fn check_energy(&mut self, world: &World) -> Result<(), BlowUp> {
+    fn check_energy(&mut self, world: &mut World) -> Result<(), BlowUp> {
         let ke = world.kinetic_energy();
         let e = ke + world.potential_energy() + self.stats.elastic_energy;
         let work: Real = world.walls.walls.iter().map(|w| w.work).sum();
-        if let Some((step0, e0, w0)) = self.last_check {
+        if let Some((step0, e0, w0)) = world.energy_reference {
             let rise = (e - e0) - (work - w0);
             let scale = ke + self.stats.elastic_energy + (work - w0).abs();
             let floor = 1e-9
@@ -756,7 +755,7 @@ impl Pipeline {
                 });
             }
         }
-        self.last_check = Some((world.step, e, work));
+        world.energy_reference = Some((world.step, e, work));
         Ok(())
     }
 }

@@ -217,6 +217,9 @@ pub struct World {
     pub step: u64,
     /// Whether `force`/`torque` of the bodies are those of the current state.
     pub(crate) forces_current: bool,
+    /// The last energy-balance check: step, mechanical energy [J], total wall work [J]
+    /// (kept with the world, so a pipeline can step several worlds).
+    pub(crate) energy_reference: Option<(u64, Real, Real)>,
     /// Smallest sphere radius and smallest Rayleigh time so far, kept up to date by
     /// [`World::add_body`] (the step reads them every step).
     min_radius_cache: Option<Real>,
@@ -246,6 +249,7 @@ impl World {
     /// Adds a wall.
     pub fn add_wall(&mut self, wall: Wall) -> WallId {
         self.forces_current = false;
+        self.energy_reference = None;
         self.contacts.invalidate();
         self.walls.add(wall)
     }
@@ -304,6 +308,7 @@ impl World {
             s.arm.push(arm);
         }
         self.forces_current = false;
+        self.energy_reference = None;
         self.contacts.invalidate();
         BodyId(id)
     }
@@ -415,6 +420,7 @@ impl World {
     /// Marks forces as stale (after an external change of positions or velocities).
     pub fn touch(&mut self) {
         self.forces_current = false;
+        self.energy_reference = None;
     }
 
     /// Moves a body rigidly to a new state (keeps its contacts' history).
@@ -435,6 +441,7 @@ impl World {
             self.spheres.position[s] = state.position + arm;
         }
         self.forces_current = false;
+        self.energy_reference = None;
     }
 }
 
