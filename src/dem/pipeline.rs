@@ -505,14 +505,13 @@ impl Pipeline {
                             out_slots.write(slot, PairOut::default());
                             continue;
                         }
-                        // One division gives 1/dist, m* and R*.
-                        let dist = d2.sqrt();
+                        // m* and R* do not depend on the distance: their divisions run
+                        // beside the square root instead of after it.
                         let kj = &kin[j];
-                        let inv_m_sum = inv_mi + kj.inv_m;
-                        let z = 1.0 / (dist * rs * inv_m_sum);
-                        let nrm = d * (rs * inv_m_sum * z);
-                        let m_eff = dist * rs * z;
-                        let r_eff = ri * rj * inv_m_sum * dist * z;
+                        let m_eff = 1.0 / (inv_mi + kj.inv_m);
+                        let r_eff = ri * rj / rs;
+                        let dist = d2.sqrt();
+                        let nrm = d * (1.0 / dist);
                         let delta = rs - dist;
                         let (li, lj) = (ri - 0.5 * delta, rj - 0.5 * delta);
                         let v_rel = vi - kj.v + (wi * li + kj.w * lj).cross(&nrm);
