@@ -218,8 +218,7 @@ impl ContactSet {
         if self.wall_history_walls != nw || self.wall_history.len() != n * nw {
             let old_nw = self.wall_history_walls;
             let mut wh = vec![Vector::zeros(); n * nw];
-            if old_nw > 0 {
-                let old_n = self.wall_history.len() / old_nw;
+            if let Some(old_n) = self.wall_history.len().checked_div(old_nw) {
                 for s in 0..n.min(old_n) {
                     for w in 0..nw.min(old_nw) {
                         wh[s * nw + w] = self.wall_history[s * old_nw + w];

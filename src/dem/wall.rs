@@ -158,9 +158,9 @@ impl Wall {
                 t0,
             } => {
                 // Referred to its rest position: origin_0 is where sin() = 0.
-                let arg = 2.0 * std::f64::consts::PI * frequency * (now - t0) + phase;
+                let (w, arg) = sine_phase(frequency, phase, t0, now);
                 self.origin_0 = self.origin - amplitude * arg.sin();
-                self.velocity = amplitude * (2.0 * std::f64::consts::PI * frequency) * arg.cos();
+                self.velocity = amplitude * w * arg.cos();
             }
         }
     }
@@ -185,8 +185,7 @@ impl Wall {
                 phase,
                 t0,
             } => {
-                let w = 2.0 * std::f64::consts::PI * frequency;
-                let arg = w * (t - t0) + phase;
+                let (w, arg) = sine_phase(frequency, phase, t0, t);
                 self.origin = self.origin_0 + amplitude * arg.sin();
                 self.velocity = amplitude * w * arg.cos();
             }
@@ -274,6 +273,13 @@ impl Wall {
             }
         }
     }
+}
+
+/// Angular frequency [rad/s] and phase [rad] at time `t` of a sine motion.
+#[inline]
+fn sine_phase(frequency: Real, phase: Real, t0: Real, t: Real) -> (Real, Real) {
+    let w = 2.0 * std::f64::consts::PI * frequency;
+    (w, w * (t - t0) + phase)
 }
 
 /// Contact of a sphere with a cylinder surface, given the sphere centre's offset from the
