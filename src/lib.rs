@@ -3,4 +3,5 @@ pub mod dem;
 pub mod math;
 pub mod protocol;
 pub mod scene;
+pub mod twin;
 pub mod units;

@@ -182,6 +182,59 @@ impl Dimension {
         names.join(", ")
     }
 
+    /// Every dimension, for lookups by name.
+    pub const ALL: [Dimension; 12] = [
+        Dimension::Length,
+        Dimension::Time,
+        Dimension::Velocity,
+        Dimension::Acceleration,
+        Dimension::Frequency,
+        Dimension::Angle,
+        Dimension::AngularVelocity,
+        Dimension::Mass,
+        Dimension::Density,
+        Dimension::Pressure,
+        Dimension::Force,
+        Dimension::Energy,
+    ];
+
+    /// The dimension's name in files (`"length"`, `"angular_velocity"`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Dimension::Length => "length",
+            Dimension::Time => "time",
+            Dimension::Velocity => "velocity",
+            Dimension::Acceleration => "acceleration",
+            Dimension::Frequency => "frequency",
+            Dimension::Angle => "angle",
+            Dimension::AngularVelocity => "angular_velocity",
+            Dimension::Mass => "mass",
+            Dimension::Density => "density",
+            Dimension::Pressure => "pressure",
+            Dimension::Force => "force",
+            Dimension::Energy => "energy",
+        }
+    }
+
+    /// The dimension named `name` (see [`Dimension::name`]).
+    pub fn from_name(name: &str) -> Option<Dimension> {
+        Dimension::ALL.into_iter().find(|d| d.name() == name)
+    }
+
+    /// Factor to SI of `unit` compared without regard to case, as SCPI suffixes are
+    /// (`MM/MIN`, `HZ`, `G`); `None` when no unit or more than one unit matches (for
+    /// pressure, `MPA` could be read only as `MPa`, since `mPa` is not listed).
+    pub fn factor_ignore_case(self, unit: &str) -> Option<Real> {
+        let mut found = self
+            .units()
+            .iter()
+            .filter(|u| u.0.eq_ignore_ascii_case(unit));
+        match (found.next(), found.next()) {
+            (Some(u), None) => Some(u.1),
+            _ => None,
+        }
+    }
+
     /// Factor to SI of `unit`, if it is one of this dimension's units (case-sensitive:
     /// `mm` is not `Mm`).
     pub fn factor(self, unit: &str) -> Option<Real> {

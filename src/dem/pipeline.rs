@@ -26,7 +26,7 @@ use super::contact::hertz_mindlin;
 use super::error::BlowUp;
 use super::material::MaterialId;
 use super::neighbor::{split_by_sphere_chunks, NeighborScratch, SPHERE_CHUNK};
-use super::world::World;
+use super::world::{arm_of, World};
 
 const BODY_CHUNK: usize = 512;
 /// Friction coefficient used for pinned walls (never slides; finite so that `mu * 0 = 0`).
@@ -712,7 +712,11 @@ impl Pipeline {
                     }
                 }
             });
+        self.tethers(world, kick, half);
         if kick {
+            for t in world.tethers.iter_mut() {
+                t.work += t.force.dot(&t.anchor_velocity) * dt;
+            }
             // Work done by the walls on the particles during the step.
             for w in world.walls.walls.iter_mut() {
                 w.work += -w.force.dot(&w.velocity) * dt;
@@ -721,12 +725,41 @@ impl Pipeline {
         Ok(())
     }
 
+    /// Adds the tethers' pulls to their bodies (few, so serially, after the parallel pass;
+    /// the order is fixed, so results do not depend on the thread count).
+    fn tethers(&mut self, world: &mut World, kick: bool, half: Real) {
+        let b = &mut world.bodies;
+        for t in world.tethers.iter_mut() {
+            let i = t.body.0 as usize;
+            let arm = arm_of(&b.orientation[i], &t.point);
+            let v_point = b.velocity[i] + b.angular_velocity[i].cross(&arm);
+            let (f, energy) = t.evaluate(&(b.position[i] + arm), &v_point);
+            t.force = f;
+            t.energy = energy;
+            let torque = arm.cross(&f);
+            b.force[i] += f;
+            b.torque[i] += torque;
+            if kick {
+                b.velocity[i] += f * (half * b.inv_mass[i]);
+                b.angular_momentum[i] += torque * half;
+                let (q, l) = (b.orientation[i], b.angular_momentum[i]);
+                b.angular_velocity[i] = if b.isotropic[i] {
+                    l * b.inv_inertia[i].x
+                } else {
+                    q * (q.inverse() * l).component_mul(&b.inv_inertia[i])
+                };
+            }
+        }
+    }
+
     /// Energy balance between two checks: mechanical energy must not rise by more than the
     /// walls put in (damping, friction and the force clamp only remove energy).
     fn check_energy(&mut self, world: &mut World) -> Result<(), BlowUp> {
         let ke = world.kinetic_energy();
-        let e = ke + world.potential_energy() + self.stats.elastic_energy;
-        let work: Real = world.walls.walls.iter().map(|w| w.work).sum();
+        let tether_energy: Real = world.tethers.iter().map(|t| t.energy).sum();
+        let e = ke + world.potential_energy() + self.stats.elastic_energy + tether_energy;
+        let work: Real = world.walls.walls.iter().map(|w| w.work).sum::<Real>()
+            + world.tethers.iter().map(|t| t.work).sum::<Real>();
         if let Some((step0, e0, w0)) = world.energy_reference {
             let rise = (e - e0) - (work - w0);
             let scale = ke + self.stats.elastic_energy + (work - w0).abs();

@@ -211,6 +211,8 @@ pub struct World {
     pub walls: WallSet,
     /// Contact list with tangential history.
     pub contacts: ContactSet,
+    /// Wires pulling bodies towards moving anchors.
+    pub tethers: Vec<super::tether::Tether>,
     /// Simulation time [s].
     pub time: Real,
     /// Steps taken.

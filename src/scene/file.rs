@@ -34,7 +34,7 @@ use serde::Deserialize;
 use crate::math::{Real, Vector};
 use crate::units::{self, Dimension, UnitError};
 
-use super::source::{data_error, line_column};
+use super::source::parse_toml;
 pub use super::source::{SceneError, Source};
 
 /// A quantity as written: a bare number (SI) or a string `"<number> <unit>"`.
@@ -621,25 +621,8 @@ pub struct ParsedScene {
 
 /// Parses scene text; `name` is how errors name the file.
 pub fn parse(name: &str, text: &str) -> Result<ParsedScene, SceneError> {
-    let doc = match toml::de::DeTable::parse(text) {
-        Ok(doc) => doc,
-        Err(e) => {
-            let location = e.span().map(|s| line_column(text, s.start));
-            let message = e.message().trim().replace('\n', "; ");
-            return Err(SceneError {
-                file: name.to_string(),
-                location,
-                path: String::new(),
-                value: None,
-                message: format!("TOML syntax error: {message}"),
-            });
-        }
-    };
-    let source = Source::new(name, text, doc.get_ref());
-    match toml::from_str::<SceneFile>(text) {
-        Ok(file) => Ok(ParsedScene { file, source }),
-        Err(e) => Err(data_error(&source, &e)),
-    }
+    let (file, source) = parse_toml::<SceneFile>(name, text)?;
+    Ok(ParsedScene { file, source })
 }
 
 /// Reads and parses a scene file.

@@ -61,7 +61,7 @@ struct SpanEntry {
 
 impl SpanIndex {
     /// Indexes a parsed document.
-    pub(super) fn build(root: &toml::de::DeTable<'_>) -> SpanIndex {
+    pub fn build(root: &toml::de::DeTable<'_>) -> SpanIndex {
         let mut index = SpanIndex::default();
         index.table(root, "");
         index
@@ -212,7 +212,7 @@ impl Source {
 
 /// Turns a serde error (with its span) into a located error with a key path and a message
 /// in the scene file's words ("key", "value", "allowed").
-pub(super) fn data_error(source: &Source, e: &toml::de::Error) -> SceneError {
+pub fn data_error(source: &Source, e: &toml::de::Error) -> SceneError {
     let raw = e.message().trim();
     let span = e.span();
     let at = span
@@ -333,7 +333,7 @@ fn parent(path: &str) -> Option<&str> {
 }
 
 /// 1-based line and column (in characters) of a byte offset.
-pub(super) fn line_column(text: &str, offset: usize) -> (usize, usize) {
+pub fn line_column(text: &str, offset: usize) -> (usize, usize) {
     let offset = offset.min(text.len());
     let before = &text[..offset];
     let line = before.matches('\n').count() + 1;
@@ -408,5 +408,33 @@ mod tests {
             split_expected("`x`, there are no fields"),
             ("x".to_string(), vec![])
         );
+    }
+}
+
+/// Parses a TOML input file into `T`: a syntax error or a data error (unknown key, wrong
+/// type, missing key) located and worded as [`data_error`] does. Used for scene files and
+/// instrument definitions alike.
+pub fn parse_toml<T: serde::de::DeserializeOwned>(
+    name: &str,
+    text: &str,
+) -> Result<(T, Source), SceneError> {
+    let doc = match toml::de::DeTable::parse(text) {
+        Ok(doc) => doc,
+        Err(e) => {
+            let location = e.span().map(|s| line_column(text, s.start));
+            let message = e.message().trim().replace('\n', "; ");
+            return Err(SceneError {
+                file: name.to_string(),
+                location,
+                path: String::new(),
+                value: None,
+                message: format!("TOML syntax error: {message}"),
+            });
+        }
+    };
+    let source = Source::new(name, text, doc.get_ref());
+    match toml::from_str::<T>(text) {
+        Ok(file) => Ok((file, source)),
+        Err(e) => Err(data_error(&source, &e)),
     }
 }
