@@ -1,5 +1,6 @@
 pub mod cli;
 pub mod dem;
+pub mod lab;
 pub mod math;
 pub mod protocol;
 pub mod scene;

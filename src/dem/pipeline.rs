@@ -237,6 +237,9 @@ impl Pipeline {
         for w in &mut world.walls.walls {
             w.advance_to(world.time);
         }
+        for t in &mut world.tethers {
+            t.anchor += t.anchor_velocity * dt;
+        }
         let interval = world.params.energy_check_interval;
         let check = interval > 0 && world.step % interval == 0;
         self.forces(world, true, check)?;

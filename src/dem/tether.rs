@@ -6,8 +6,10 @@
 //! `F = max(0, k (L - L0) + c (v_anchor - v_point) . n) n` towards the anchor while `L > L0`,
 //! and zero while the wire is slack. It is evaluated with the contact forces, at the same
 //! positions, so velocity Verlet stays second order and time-reversible for `c = 0`. The
-//! anchor is moved by its owner (the crosshead of the testing machine) between steps; the
-//! work it does on the particles is kept for the engine's energy balance.
+//! anchor moves at `anchor_velocity` (the engine advances it with each step, as it moves
+//! walls); its owner (the crosshead of the testing machine) sets that velocity, or the
+//! anchor itself, between steps. The work the anchor does on the particles is kept for the
+//! engine's energy balance.
 
 use crate::math::{Real, Vector};
 
@@ -24,7 +26,7 @@ pub struct Tether {
     pub point: Vector,
     /// Anchor position [m].
     pub anchor: Vector,
-    /// Anchor velocity [m/s].
+    /// Anchor velocity [m/s]; the engine moves the anchor by it every step.
     pub anchor_velocity: Vector,
     /// Axial stiffness [N/m].
     pub stiffness: Real,

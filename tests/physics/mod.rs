@@ -14,4 +14,5 @@ mod pile;
 mod restitution;
 mod rotation;
 mod support;
+mod tether;
 mod walls;

@@ -1,0 +1,360 @@
+//! The lab bench: one simulation clock for the DEM and every instrument.
+//!
+//! Time advances in control ticks of `control_dt` (default 1 ms, rounded to a whole number
+//! of DEM steps). At each tick at time `t`, in this order:
+//!
+//! 1. each instrument's [`Device`] takes the lines that arrived since the last tick, oldest
+//!    first, and answers them at time `t` (a command takes effect at the next control tick,
+//!    never in the middle of one); a line held by `*OPC?` or `*WAI` is retried first, and
+//!    while it is held later lines wait behind it;
+//! 2. each twin's [`Twin::tick`](crate::twin::Twin::tick) applies its state to the world and
+//!    runs its control logic (limits, end criteria, schedules);
+//! 3. the DEM steps to the next tick; before each step every twin's
+//!    [`Twin::drive`](crate::twin::Twin::drive) moves its walls, and after each step every
+//!    twin whose next sample is due is sampled.
+//!
+//! Samples are due on the grid `t_k = t_a + k / rate` (anchored where the rate was last set)
+//! and taken after the first DEM step that reaches `t_k - dt/2`; they carry the time of that
+//! step, so a sample's timestamp is its true simulation time and differs from the ideal grid
+//! by less than half a DEM step.
+//!
+//! The bench is synchronous and owns no clock but the simulation's: the server paces it to
+//! the wall clock ([`crate::lab::server`]); tests and procedures just call
+//! [`Bench::run_tick`] or [`Bench::run_until`].
+
+use std::collections::VecDeque;
+
+use crate::dem::{BlowUp, Pipeline, World};
+use crate::math::Real;
+use crate::protocol::FrameError;
+use crate::twin::{Device, Response, Twin, TwinEvent};
+
+/// Index of an instrument on the bench.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct InstrumentId(pub usize);
+
+/// Identifies a request so its reply can be routed back (a connection's line counter, a
+/// script's call).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct RequestId(pub u64);
+
+/// Request ids from here up are the bench's own ([`Bench::query`]); transports number
+/// theirs below.
+pub const INTERNAL_REQUESTS: u64 = 1 << 62;
+
+/// How the bench runs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BenchParams {
+    /// Control tick [s] (default: 1e-3), rounded to a whole number of DEM steps (at least 1).
+    pub control_dt: Real,
+    /// Worker threads of the DEM (default: 2).
+    pub threads: usize,
+}
+
+impl Default for BenchParams {
+    fn default() -> Self {
+        BenchParams {
+            control_dt: 1e-3,
+            threads: 2,
+        }
+    }
+}
+
+/// A request answered at a tick.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Completion {
+    /// The instrument that answered.
+    pub instrument: InstrumentId,
+    /// The request.
+    pub request: RequestId,
+    /// The reply line, if the line had queries.
+    pub reply: Option<String>,
+    /// Simulation time the line was taken up [s] (as seconds, for the record).
+    pub received: Real,
+}
+
+/// What the bench reports as it runs: telemetry, events, exchanges. The defaults ignore them.
+pub trait BenchObserver {
+    /// A telemetry sample of `instrument` taken at `time` [s] (values in the definition's
+    /// channel order and units).
+    fn sample(&mut self, _instrument: InstrumentId, _seq: u64, _time: Real, _values: &[Real]) {}
+    /// A twin reported something on its own.
+    fn event(&mut self, _instrument: InstrumentId, _event: &TwinEvent) {}
+    /// A line was answered: taken up at `received`, answered at `answered` [s].
+    fn exchange(
+        &mut self,
+        _instrument: InstrumentId,
+        _request: RequestId,
+        _line: &str,
+        _received: Real,
+        _answered: Real,
+        _reply: Option<&str>,
+    ) {
+    }
+}
+
+/// An observer that drops everything.
+pub struct NoObserver;
+
+impl BenchObserver for NoObserver {}
+
+struct Pending {
+    request: RequestId,
+    line: Result<String, FrameError>,
+    received: Option<Real>,
+}
+
+struct Sampler {
+    rate: Real,
+    anchor: Real,
+    index: u64,
+    seq: u64,
+}
+
+impl Sampler {
+    fn due(&self) -> Real {
+        self.anchor + self.index as Real / self.rate
+    }
+}
+
+struct Instrument {
+    name: String,
+    device: Device,
+    inbox: VecDeque<Pending>,
+    held: Option<Pending>,
+    sampler: Sampler,
+}
+
+/// The bench: a world, its pipeline and the instruments around it. See the module docs.
+pub struct Bench {
+    /// The simulated world.
+    pub world: World,
+    pipeline: Pipeline,
+    instruments: Vec<Instrument>,
+    steps_per_tick: u64,
+    ticks: u64,
+    next_internal: u64,
+}
+
+impl Bench {
+    /// A bench around `world` (its time step must be set or derivable).
+    pub fn new(world: World, params: BenchParams) -> Bench {
+        let dt = world.dt();
+        let steps_per_tick = ((params.control_dt / dt).round() as u64).max(1);
+        Bench {
+            world,
+            pipeline: Pipeline::new(params.threads),
+            instruments: Vec::new(),
+            steps_per_tick,
+            ticks: 0,
+            next_internal: INTERNAL_REQUESTS,
+        }
+    }
+
+    /// Puts an instrument on the bench under `name` (`"instron"`, `"shaker"`, `"clamshell"`).
+    pub fn add(&mut self, name: &str, twin: Box<dyn Twin>) -> InstrumentId {
+        let rate = twin.sample_rate();
+        let now = self.world.time;
+        self.instruments.push(Instrument {
+            name: name.to_string(),
+            device: Device::new(twin),
+            inbox: VecDeque::new(),
+            held: None,
+            sampler: Sampler {
+                rate,
+                anchor: now,
+                index: 0,
+                seq: 0,
+            },
+        });
+        InstrumentId(self.instruments.len() - 1)
+    }
+
+    /// The instrument called `name`.
+    pub fn find(&self, name: &str) -> Option<InstrumentId> {
+        self.instruments
+            .iter()
+            .position(|i| i.name == name)
+            .map(InstrumentId)
+    }
+
+    /// The instruments' names, in order of their ids.
+    pub fn names(&self) -> Vec<&str> {
+        self.instruments.iter().map(|i| i.name.as_str()).collect()
+    }
+
+    /// The device of an instrument (to read its twin's state).
+    pub fn device(&self, id: InstrumentId) -> &Device {
+        &self.instruments[id.0].device
+    }
+
+    /// The DEM pipeline.
+    pub fn pipeline(&mut self) -> &mut Pipeline {
+        &mut self.pipeline
+    }
+
+    /// Control tick [s]: a whole number of DEM steps.
+    pub fn control_dt(&self) -> Real {
+        self.steps_per_tick as Real * self.world.dt()
+    }
+
+    /// Simulation time [s].
+    pub fn time(&self) -> Real {
+        self.world.time
+    }
+
+    /// Queues a line (or the framing error that replaced it) for `instrument`; it is taken
+    /// up at the next control tick.
+    pub fn submit(
+        &mut self,
+        instrument: InstrumentId,
+        request: RequestId,
+        line: Result<String, FrameError>,
+    ) {
+        self.instruments[instrument.0].inbox.push_back(Pending {
+            request,
+            line,
+            received: None,
+        });
+    }
+
+    /// Whether any line is waiting or held.
+    pub fn has_pending(&self) -> bool {
+        self.instruments
+            .iter()
+            .any(|i| i.held.is_some() || !i.inbox.is_empty())
+    }
+
+    /// One control tick (see the module docs): returns the requests answered at its start.
+    pub fn run_tick(
+        &mut self,
+        observer: &mut dyn BenchObserver,
+    ) -> Result<Vec<Completion>, BlowUp> {
+        let now = self.world.time;
+        let mut done = Vec::new();
+        for (k, inst) in self.instruments.iter_mut().enumerate() {
+            let id = InstrumentId(k);
+            if inst.held.is_some() {
+                match inst.device.resume(now) {
+                    Some(reply) => {
+                        let held = inst.held.take().expect("held");
+                        finish(id, held, reply, now, observer, &mut done);
+                    }
+                    None => continue,
+                }
+            }
+            while let Some(mut pending) = inst.inbox.pop_front() {
+                pending.received = Some(now);
+                let response = match &pending.line {
+                    Ok(line) => inst.device.handle_line(Ok(line), now),
+                    Err(e) => inst.device.handle_line(Err(e), now),
+                };
+                match response {
+                    Response::Done(reply) => finish(id, pending, reply, now, observer, &mut done),
+                    Response::Held => {
+                        inst.held = Some(pending);
+                        break;
+                    }
+                }
+            }
+        }
+        for (k, inst) in self.instruments.iter_mut().enumerate() {
+            for event in inst.device.twin_mut().tick(&mut self.world, now) {
+                observer.event(InstrumentId(k), &event);
+            }
+            // A rate set by a command re-anchors the sample grid here.
+            let rate = inst.device.twin().sample_rate();
+            if rate != inst.sampler.rate {
+                inst.sampler.rate = rate;
+                inst.sampler.anchor = now;
+                inst.sampler.index = 0;
+            }
+        }
+        let dt = self.world.dt();
+        for _ in 0..self.steps_per_tick {
+            let t = self.world.time;
+            for inst in self.instruments.iter_mut() {
+                inst.device.twin_mut().drive(&mut self.world, t);
+            }
+            self.pipeline.step(&mut self.world)?;
+            let t = self.world.time;
+            for (k, inst) in self.instruments.iter_mut().enumerate() {
+                let s = &mut inst.sampler;
+                while s.due() <= t + 0.5 * dt {
+                    // A sample grid point passed: take one sample now, skip any others
+                    // that fell in the same step (a rate above 1/dt).
+                    let values = inst.device.twin_mut().sample(&self.world, t);
+                    observer.sample(InstrumentId(k), s.seq, t, &values);
+                    s.seq += 1;
+                    s.index += 1;
+                    while s.due() <= t + 0.5 * dt {
+                        s.index += 1;
+                    }
+                }
+            }
+        }
+        self.ticks += 1;
+        Ok(done)
+    }
+
+    /// Runs ticks until the simulation time reaches `t` [s]; returns every completion.
+    pub fn run_until(
+        &mut self,
+        t: Real,
+        observer: &mut dyn BenchObserver,
+    ) -> Result<Vec<Completion>, BlowUp> {
+        let mut all = Vec::new();
+        let half = 0.5 * self.world.dt();
+        while self.world.time + half < t {
+            all.extend(self.run_tick(observer)?);
+        }
+        Ok(all)
+    }
+
+    /// Sends `line` to `instrument` and runs ticks until it is answered (a test's and a
+    /// script's synchronous query); gives up after `timeout` [s] of simulation time.
+    pub fn query(
+        &mut self,
+        instrument: InstrumentId,
+        line: &str,
+        timeout: Real,
+        observer: &mut dyn BenchObserver,
+    ) -> Result<Option<Option<String>>, BlowUp> {
+        let request = RequestId(self.next_internal);
+        self.next_internal += 1;
+        self.submit(instrument, request, Ok(line.to_string()));
+        let deadline = self.world.time + timeout;
+        loop {
+            for c in self.run_tick(observer)? {
+                if c.request == request && c.instrument == instrument {
+                    return Ok(Some(c.reply));
+                }
+            }
+            if self.world.time > deadline {
+                return Ok(None);
+            }
+        }
+    }
+}
+
+fn finish(
+    id: InstrumentId,
+    pending: Pending,
+    reply: Option<String>,
+    now: Real,
+    observer: &mut dyn BenchObserver,
+    done: &mut Vec<Completion>,
+) {
+    let received = pending.received.unwrap_or(now);
+    let line = match &pending.line {
+        Ok(l) => l.clone(),
+        Err(e) => format!("<{e}>"),
+    };
+    observer.exchange(id, pending.request, &line, received, now, reply.as_deref());
+    done.push(Completion {
+        instrument: id,
+        request: pending.request,
+        reply,
+        received,
+    });
+}

@@ -1,0 +1,14 @@
+//! The lab: the bench that runs the DEM and the instruments on one simulation clock, the rig
+//! they act on, and the server that puts the instruments on the network.
+//!
+//! - [`bench`]: the simulation clock; control ticks, DEM steps and samples interleaved;
+//! - [`rig`]: the physical layout (floor, clamshell halves, platen, indenter) as a DEM world.
+
+pub mod bench;
+pub mod rig;
+
+pub use bench::{
+    Bench, BenchObserver, BenchParams, Completion, InstrumentId, NoObserver, RequestId,
+    INTERNAL_REQUESTS,
+};
+pub use rig::{Rig, RigParams};

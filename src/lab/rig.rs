@@ -1,0 +1,203 @@
+//! The rig: the physical layout the twins act on, built as a DEM world.
+//!
+//! Coordinates: z up, the floor (the bottom platen, on the shaker table) at z = 0, the
+//! column's axis on the z axis. Walls, by name:
+//!
+//! | wall | shape | material | moved by |
+//! |---|---|---|---|
+//! | `floor` | plane, normal +z, pinned (contacts never slide) | grain | the shaker table (x) |
+//! | `mould+x`, `mould-x` | the two clamshell halves: half-cylinders of the mould radius about z | frictionless | the clamshell (apart in x, then removed) |
+//! | `platen` | plane, normal -z, pinned, above the mould | grain | the Instron crosshead (z); the shaker table (x), as the column's top cap |
+//! | `indenter` | outside cylinder along y, radius 8 mm, inactive until the bending fixture is mounted | grain | the Instron crosshead (z) |
+//!
+//! The pinned platens are the "compression platens with pinned ends": particles touching them
+//! cannot slide on them. Nothing is poured: the clamshell twin pours from its hopper.
+//!
+//! Defaults are the reference scale of SPEC §2 with the soft material of the peer benchmark
+//! (E = 10 MPa, dt = 5 us; see `scenes/mould-pour.toml` for why it is soft): a mould of 50 mm
+//! diameter and 100 mm height (aspect ratio 2:1). A full column of Z particles at that size
+//! holds about 2,000 particles (44,000 spheres); smaller rigs ([`RigParams::small`]) keep
+//! interactive runs and tests fast.
+
+use crate::dem::{
+    BodyTemplate, Material, MaterialId, Shape, TemplateId, Wall, WallId, WallMotion, WallShape,
+    World, WorldParams,
+};
+use crate::math::{vector, Real};
+
+/// The rig's dimensions and materials.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RigParams {
+    /// Particle material (default: E = 10 MPa, Poisson 0.3, 1170 kg/m^3, friction 0.5,
+    /// restitution 0.5).
+    pub grain: Material,
+    /// Sphere diameter of the particle shapes [m] (default: 1.3e-3).
+    pub d: Real,
+    /// Mould radius [m] (default: 0.025).
+    pub mould_radius: Real,
+    /// Mould height [m] (default: 0.1).
+    pub mould_height: Real,
+    /// Height of the platen above the floor at power-on [m] (default: mould height + 60 mm,
+    /// leaving room for the hopper above the mould).
+    pub platen_start: Real,
+    /// Indenter radius [m] (default: 8e-3).
+    pub indenter_radius: Real,
+    /// DEM time step [s] (default: 5e-6).
+    pub dt: Real,
+}
+
+impl Default for RigParams {
+    fn default() -> Self {
+        RigParams {
+            grain: Material {
+                name: "grain".into(),
+                young: 1e7,
+                poisson: 0.3,
+                density: 1170.0,
+                friction: 0.5,
+                restitution: 0.5,
+            },
+            d: 1.3e-3,
+            mould_radius: 0.025,
+            mould_height: 0.1,
+            platen_start: 0.16,
+            indenter_radius: 8e-3,
+            dt: 5e-6,
+        }
+    }
+}
+
+impl RigParams {
+    /// A small rig for interactive runs and tests: a mould of 20 mm diameter and 40 mm
+    /// height (aspect 2:1), platen at 70 mm.
+    pub fn small() -> RigParams {
+        RigParams {
+            mould_radius: 0.01,
+            mould_height: 0.04,
+            platen_start: 0.07,
+            ..RigParams::default()
+        }
+    }
+}
+
+/// The built rig: the world and what is where in it.
+#[derive(Clone, Debug)]
+pub struct Rig {
+    /// The parameters it was built from.
+    pub params: RigParams,
+    /// The world, walls in place, no particles.
+    pub world: World,
+    /// The particle material.
+    pub grain: MaterialId,
+    /// The floor (bottom platen, on the shaker table).
+    pub floor: WallId,
+    /// The clamshell halves (+x side, -x side).
+    pub mould: [WallId; 2],
+    /// The top platen (on the crosshead).
+    pub platen: WallId,
+    /// The bending indenter (on the crosshead, inactive until mounted).
+    pub indenter: WallId,
+    /// Pourable shapes by keyword: Z, U, Z90, ROD, SPHERE.
+    pub shapes: Vec<(String, TemplateId)>,
+}
+
+/// Builds the rig. See the module docs for the layout.
+pub fn build(params: &RigParams) -> Result<Rig, crate::dem::material::MaterialError> {
+    let mut world = World::new(WorldParams {
+        dt: params.dt,
+        skin: 0.2 * params.d,
+        ..WorldParams::default()
+    });
+    let grain = world.add_material(params.grain.clone())?;
+    let slick = world.add_material(Material {
+        name: "mould".into(),
+        friction: 0.0,
+        ..params.grain.clone()
+    })?;
+    let z = vector(0.0, 0.0, 1.0);
+    let mut floor = Wall::new(
+        "floor",
+        WallShape::Plane { normal: z },
+        grain,
+        vector(0.0, 0.0, 0.0),
+    );
+    floor.pinned = true;
+    let floor = world.add_wall(floor);
+    let mut mould = [WallId(0); 2];
+    for (k, (name, sx)) in [("mould+x", 1.0), ("mould-x", -1.0)]
+        .into_iter()
+        .enumerate()
+    {
+        mould[k] = world.add_wall(Wall::new(
+            name,
+            WallShape::HalfCylinder {
+                axis: z,
+                radius: params.mould_radius,
+                side: vector(sx, 0.0, 0.0),
+            },
+            slick,
+            vector(0.0, 0.0, 0.0),
+        ));
+    }
+    let mut platen = Wall::new(
+        "platen",
+        WallShape::Plane { normal: -z },
+        grain,
+        vector(0.0, 0.0, params.platen_start),
+    );
+    platen.pinned = true;
+    platen.motion = WallMotion::External;
+    let platen = world.add_wall(platen);
+    let mut indenter = Wall::new(
+        "indenter",
+        WallShape::Cylinder {
+            axis: vector(0.0, 1.0, 0.0),
+            radius: params.indenter_radius,
+            inside: false,
+            half_length: None,
+        },
+        grain,
+        vector(0.0, 0.0, params.platen_start + params.indenter_radius),
+    );
+    indenter.active = false;
+    indenter.motion = WallMotion::External;
+    let indenter = world.add_wall(indenter);
+    let mut shapes = Vec::new();
+    for (keyword, shape) in [
+        ("Z", Shape::z(params.d)),
+        ("U", Shape::u(params.d)),
+        ("Z90", Shape::z90(params.d)),
+        ("ROD", Shape::rod(params.d)),
+        ("SPHERE", Shape::sphere(params.d)),
+    ] {
+        let t = world.add_template(BodyTemplate::new(&shape, params.grain.density));
+        shapes.push((keyword.to_string(), t));
+    }
+    Ok(Rig {
+        params: params.clone(),
+        world,
+        grain,
+        floor,
+        mould,
+        platen,
+        indenter,
+        shapes,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_rig_has_its_walls_and_shapes() {
+        let rig = build(&RigParams::small()).unwrap();
+        let w = &rig.world.walls;
+        assert_eq!(w.get(rig.platen).name, "platen");
+        assert_eq!(w.get(rig.mould[1]).name, "mould-x");
+        assert!(!w.get(rig.indenter).active);
+        assert_eq!(rig.shapes.len(), 5);
+        assert_eq!(rig.world.bodies.len(), 0);
+        assert_eq!(rig.world.dt(), 5e-6);
+    }
+}
