@@ -3,5 +3,8 @@
 //! - [`physics`]: the DEM core against analytic results and invariants (Hertz impact,
 //!   restitution, friction, energy, rotation, pair forces, piles, walls, blow-up,
 //!   determinism).
+//! - [`protocol`]: the SCPI transports byte for byte (line server, codec, client, telemetry
+//!   stream, emulated serial link) with a fake device.
 
 mod physics;
+mod protocol;
