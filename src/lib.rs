@@ -3,6 +3,7 @@ pub mod dem;
 pub mod lab;
 pub mod math;
 pub mod protocol;
+pub mod record;
 pub mod scene;
 pub mod twin;
 pub mod units;

@@ -8,6 +8,8 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 pub mod bench;
+pub mod instruments;
+pub mod serve;
 pub mod sim;
 
 /// granlab: a virtual materials-testing lab for granular matter.
@@ -26,6 +28,10 @@ pub enum Command {
     Bench(bench::BenchArgs),
     /// Run a scene file (default: the built-in mould pour) and write its CSV outputs.
     Sim(sim::SimArgs),
+    /// Put the three instrument twins on TCP (SCPI command ports, telemetry streams).
+    Serve(serve::ServeArgs),
+    /// Print the twins' command reference (Markdown) from their definition files.
+    Instruments(instruments::InstrumentsArgs),
 }
 
 /// How a subcommand failed, which decides the exit code.
@@ -58,6 +64,8 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Command::Bench(args) => bench::run(&args),
         Command::Sim(args) => sim::run(&args),
+        Command::Serve(args) => serve::run(&args),
+        Command::Instruments(args) => instruments::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -51,6 +51,9 @@ pub struct ContactSet {
     pub(crate) wall_history_walls: usize,
     ref_position: Vec<Vector>,
     ref_wall: Vec<Vector>,
+    /// Which walls were active at the last build: a wall switched on (a fixture mounted)
+    /// may have moved anywhere while it was off, so a change forces a rebuild.
+    ref_active: Vec<bool>,
     skin: Real,
     /// Number of list builds so far.
     pub builds: u64,
@@ -100,6 +103,11 @@ impl ContactSet {
             || self.skin != skin
             || self.ref_position.len() != spheres.len()
             || self.ref_wall.len() != walls.len()
+            || walls
+                .walls
+                .iter()
+                .zip(&self.ref_active)
+                .any(|(w, &a)| w.active != a)
         {
             return true;
         }
@@ -237,6 +245,7 @@ impl ContactSet {
         self.wall_mask = mask;
         self.ref_position.clone_from(&spheres.position);
         self.ref_wall = walls.walls.iter().map(|w| w.origin).collect();
+        self.ref_active = walls.walls.iter().map(|w| w.active).collect();
         self.skin = skin;
         self.valid = true;
         self.builds += 1;

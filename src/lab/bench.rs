@@ -10,11 +10,15 @@
 //! 2. each twin's [`Twin::tick`](crate::twin::Twin::tick) applies its state to the world and
 //!    runs its control logic (limits, end criteria, schedules);
 //! 3. the DEM steps to the next tick; before each step every twin's
-//!    [`Twin::drive`](crate::twin::Twin::drive) moves its walls, and after each step every
-//!    twin whose next sample is due is sampled.
+//!    [`Twin::drive`](crate::twin::Twin::drive) moves its walls to where they are at the end
+//!    of the step, and after each step every twin whose next sample is due is sampled.
 //!
-//! Samples are due on the grid `t_k = t_a + k / rate` (anchored where the rate was last set)
-//! and taken after the first DEM step that reaches `t_k - dt/2`; they carry the time of that
+//! Errors a twin raised on its own during its tick ([`Twin::take_errors`](crate::twin::Twin::take_errors))
+//! are queued right after it, so a `SYST:ERR?` at the next tick reads them.
+//!
+//! Samples are due on the grid `t_k = t_a + k / rate`, k = 1, 2, ... (anchored at the tick
+//! where the instrument was added or its rate was last set) and taken after the first DEM
+//! step that reaches `t_k - dt/2`; they carry the time of that
 //! step, so a sample's timestamp is its true simulation time and differs from the ideal grid
 //! by less than half a DEM step.
 //!
@@ -163,7 +167,7 @@ impl Bench {
             sampler: Sampler {
                 rate,
                 anchor: now,
-                index: 0,
+                index: 1,
                 seq: 0,
             },
         });
@@ -262,19 +266,22 @@ impl Bench {
             for event in inst.device.twin_mut().tick(&mut self.world, now) {
                 observer.event(InstrumentId(k), &event);
             }
+            for error in inst.device.twin_mut().take_errors() {
+                inst.device.report(error);
+            }
             // A rate set by a command re-anchors the sample grid here.
             let rate = inst.device.twin().sample_rate();
             if rate != inst.sampler.rate {
                 inst.sampler.rate = rate;
                 inst.sampler.anchor = now;
-                inst.sampler.index = 0;
+                inst.sampler.index = 1;
             }
         }
         let dt = self.world.dt();
         for _ in 0..self.steps_per_tick {
-            let t = self.world.time;
+            let t_end = self.world.time + dt;
             for inst in self.instruments.iter_mut() {
-                inst.device.twin_mut().drive(&mut self.world, t);
+                inst.device.twin_mut().drive(&mut self.world, t_end);
             }
             self.pipeline.step(&mut self.world)?;
             let t = self.world.time;
@@ -291,6 +298,13 @@ impl Bench {
                         s.index += 1;
                     }
                 }
+            }
+        }
+        // Errors raised during the steps (a limit that stopped the crosshead mid-tick) are
+        // queued now, so a query at the next tick reads them.
+        for inst in self.instruments.iter_mut() {
+            for error in inst.device.twin_mut().take_errors() {
+                inst.device.report(error);
             }
         }
         self.ticks += 1;

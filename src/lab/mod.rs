@@ -2,10 +2,14 @@
 //! they act on, and the server that puts the instruments on the network.
 //!
 //! - [`bench`]: the simulation clock; control ticks, DEM steps and samples interleaved;
-//! - [`rig`]: the physical layout (floor, clamshell halves, platen, indenter) as a DEM world.
+//! - [`rig`]: the physical layout (floor, clamshell halves, platen, indenter) as a DEM world;
+//! - [`server`]: every instrument on its TCP ports, the bench paced to the wall clock;
+//! - [`setup`]: the standard lab, the rig with the three twins on a bench.
 
 pub mod bench;
 pub mod rig;
+pub mod server;
+pub mod setup;
 
 pub use bench::{
     Bench, BenchObserver, BenchParams, Completion, InstrumentId, NoObserver, RequestId,

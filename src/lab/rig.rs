@@ -68,13 +68,14 @@ impl Default for RigParams {
 }
 
 impl RigParams {
-    /// A small rig for interactive runs and tests: a mould of 20 mm diameter and 40 mm
-    /// height (aspect 2:1), platen at 70 mm.
+    /// A small rig for interactive runs and tests: a mould of 30 mm diameter and 60 mm
+    /// height (aspect 2:1; a Z of d = 1.3 mm is 20.6 mm across, so no narrower), platen at
+    /// 90 mm.
     pub fn small() -> RigParams {
         RigParams {
-            mould_radius: 0.01,
-            mould_height: 0.04,
-            platen_start: 0.07,
+            mould_radius: 0.015,
+            mould_height: 0.06,
+            platen_start: 0.09,
             ..RigParams::default()
         }
     }

@@ -348,6 +348,34 @@ fn short_value(text: &str, span: &Range<usize>) -> Option<String> {
     ok.then(|| v.to_string())
 }
 
+/// Parses a TOML input file into `T`: a syntax error or a data error (unknown key, wrong
+/// type, missing key) located and worded as [`data_error`] does. Used for scene files and
+/// instrument definitions alike.
+pub fn parse_toml<T: serde::de::DeserializeOwned>(
+    name: &str,
+    text: &str,
+) -> Result<(T, Source), SceneError> {
+    let doc = match toml::de::DeTable::parse(text) {
+        Ok(doc) => doc,
+        Err(e) => {
+            let location = e.span().map(|s| line_column(text, s.start));
+            let message = e.message().trim().replace('\n', "; ");
+            return Err(SceneError {
+                file: name.to_string(),
+                location,
+                path: String::new(),
+                value: None,
+                message: format!("TOML syntax error: {message}"),
+            });
+        }
+    };
+    let source = Source::new(name, text, doc.get_ref());
+    match toml::from_str::<T>(text) {
+        Ok(file) => Ok((file, source)),
+        Err(e) => Err(data_error(&source, &e)),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -411,30 +439,3 @@ mod tests {
     }
 }
 
-/// Parses a TOML input file into `T`: a syntax error or a data error (unknown key, wrong
-/// type, missing key) located and worded as [`data_error`] does. Used for scene files and
-/// instrument definitions alike.
-pub fn parse_toml<T: serde::de::DeserializeOwned>(
-    name: &str,
-    text: &str,
-) -> Result<(T, Source), SceneError> {
-    let doc = match toml::de::DeTable::parse(text) {
-        Ok(doc) => doc,
-        Err(e) => {
-            let location = e.span().map(|s| line_column(text, s.start));
-            let message = e.message().trim().replace('\n', "; ");
-            return Err(SceneError {
-                file: name.to_string(),
-                location,
-                path: String::new(),
-                value: None,
-                message: format!("TOML syntax error: {message}"),
-            });
-        }
-    };
-    let source = Source::new(name, text, doc.get_ref());
-    match toml::from_str::<T>(text) {
-        Ok(file) => Ok((file, source)),
-        Err(e) => Err(data_error(&source, &e)),
-    }
-}

@@ -552,6 +552,18 @@ fn build(
                 ),
             ));
         }
+        for (j, earlier) in commands.iter().enumerate() {
+            if let Some(written) = clash(&earlier.header, &header) {
+                return Err(source.error(
+                    &format!("{path}.header"),
+                    format!(
+                        "`{written}` would match both this header and command[{j}]'s `{}`; \
+                         make the short forms differ",
+                        earlier.header.as_str()
+                    ),
+                ));
+            }
+        }
         table.insert(header.clone(), commands.len());
         commands.push(CommandDef {
             id: c.id.clone(),
@@ -567,7 +579,10 @@ fn build(
         if !commands.iter().any(|c| c.id == cs.id) {
             return Err(source.error(
                 "command",
-                format!("command `{}` is implemented by the twin but missing here", cs.id),
+                format!(
+                    "command `{}` is implemented by the twin but missing here",
+                    cs.id
+                ),
             ));
         }
     }
@@ -586,6 +601,48 @@ fn build(
         text: source.text.clone(),
         table,
     })
+}
+
+/// The short and long forms of a pattern, with its optional nodes and without them
+/// (`MEASure:STRain` gives `MEAS:STR`, `MEASURE:STRAIN`).
+fn spellings(pattern: &HeaderPattern) -> Vec<String> {
+    let text = pattern.as_str().replace('#', "");
+    let mut without = String::new();
+    let mut depth = 0;
+    for ch in text.chars() {
+        match ch {
+            '[' => depth += 1,
+            ']' => depth -= 1,
+            c if depth == 0 => without.push(c),
+            _ => {}
+        }
+    }
+    let with: String = text.chars().filter(|c| *c != '[' && *c != ']').collect();
+    let mut out = Vec::new();
+    for variant in [with, without] {
+        let nodes: Vec<&str> = variant.split(':').filter(|n| !n.is_empty()).collect();
+        let short: Vec<String> = nodes
+            .iter()
+            .map(|n| {
+                n.chars()
+                    .take_while(|c| !c.is_ascii_lowercase())
+                    .collect::<String>()
+            })
+            .collect();
+        let long: Vec<String> = nodes.iter().map(|n| n.to_ascii_uppercase()).collect();
+        out.push(short.join(":"));
+        out.push(long.join(":"));
+    }
+    out
+}
+
+/// A header that both patterns accept, if any (a clash that would make the table answer
+/// with whichever command comes first).
+fn clash(a: &HeaderPattern, b: &HeaderPattern) -> Option<String> {
+    spellings(b)
+        .into_iter()
+        .find(|h| a.matches(h))
+        .or_else(|| spellings(a).into_iter().find(|h| b.matches(h)))
 }
 
 fn describe_params(params: &[ParamSpec]) -> String {
@@ -633,7 +690,10 @@ fn param(p: &ParamFile, source: &Source, path: &str) -> Result<ParamDef, Definit
                 })?),
             };
             let unit = p.unit.clone().ok_or_else(|| {
-                source.error(&format!("{path}.unit"), "missing; a number needs its wire unit")
+                source.error(
+                    &format!("{path}.unit"),
+                    "missing; a number needs its wire unit",
+                )
             })?;
             let factor = match dimension {
                 Some(d) => d.factor(&unit).ok_or_else(|| {
@@ -788,7 +848,10 @@ params = [{ name = "mode", kind = "keyword", choices = ["COMPression", "BENDing"
         assert_eq!(d.identity.idn(), "granlab,DEMO,1,0.1");
         assert_eq!(d.setting("travel"), 1.079);
         assert_eq!(d.telemetry.max_rate, 1000.0);
-        let ParamKind::Number { min, max, factor, .. } = d.command("speed").params[0].kind else {
+        let ParamKind::Number {
+            min, max, factor, ..
+        } = d.command("speed").params[0].kind
+        else {
             panic!()
         };
         assert!((factor - 1e-3 / 60.0).abs() < 1e-20);
@@ -809,7 +872,10 @@ params = [{ name = "mode", kind = "keyword", choices = ["COMPression", "BENDing"
         assert!(e.contains("implements no such command"), "{e}");
         assert!(e.starts_with("demo.toml:"), "{e}");
         let e = error_of(&GOOD.replace("gain = 2", "gain = 2\nzoom = 1"));
-        assert!(e.contains("unknown setting; the demo twin reads: travel, gain"), "{e}");
+        assert!(
+            e.contains("unknown setting; the demo twin reads: travel, gain"),
+            "{e}"
+        );
         let e = error_of(&GOOD.replace("gain = 2", ""));
         assert!(e.contains("settings.gain: missing"), "{e}");
         let e = error_of(&GOOD.replace("query = true\n", ""));
@@ -825,9 +891,14 @@ params = [{ name = "mode", kind = "keyword", choices = ["COMPression", "BENDing"
     #[test]
     fn bad_values_are_located() {
         let e = error_of(&GOOD.replace("travel = \"1079 mm\"", "travel = \"1079 mN\""));
-        assert!(e.contains("settings.travel = \"1079 mN\": unknown unit `mN`"), "{e}");
+        assert!(
+            e.contains("settings.travel = \"1079 mN\": unknown unit `mN`"),
+            "{e}"
+        );
         let e = error_of(&GOOD.replace("unit = \"mm/min\"", "unit = \"furlong\""));
         assert!(e.contains("unknown unit for a velocity"), "{e}");
+        let e = error_of(&GOOD.replace("header = \"MODE\"", "header = \"CROSshead:SPEEd\""));
+        assert!(e.contains("`CROSSHEAD:SPEED` would match both"), "{e}");
         let e = error_of(&GOOD.replace("CROSshead:SPEed", "CROSS head"));
         assert!(e.contains("command[0].header"), "{e}");
         let e = error_of(&GOOD.replace("serial = \"1\"", "serial = \"1\"\ncolour = 3"));

@@ -340,10 +340,18 @@ impl Device {
 
     fn common(&mut self, common: CommonCommand, unit: &ProgramUnit, now: Real) -> Step {
         if !common.accepts(unit.query) {
-            let form = if unit.query { "a query form" } else { "a set form" };
+            let form = if unit.query {
+                "a query form"
+            } else {
+                "a set form"
+            };
             return Step::Error(ErrorEntry::with_detail(
                 ErrorCode::UndefinedHeader,
-                format!("{}{} has no {form}", unit.header, if unit.query { "?" } else { "" }),
+                format!(
+                    "{}{} has no {form}",
+                    unit.header,
+                    if unit.query { "?" } else { "" }
+                ),
             ));
         }
         let takes_mask = matches!(common, CommonCommand::Ese | CommonCommand::Sre) && !unit.query;
@@ -434,7 +442,11 @@ fn mask_param(unit: &ProgramUnit) -> Result<u8, ErrorEntry> {
             if suffix.is_some() || x.fract() != 0.0 || !(0.0..=255.0).contains(&x) {
                 return Err(ErrorEntry::with_detail(
                     ErrorCode::DataOutOfRange,
-                    format!("{} {}: the mask is an integer 0..255", unit.header, p.as_str()),
+                    format!(
+                        "{} {}: the mask is an integer 0..255",
+                        unit.header,
+                        p.as_str()
+                    ),
                 ));
             }
             Ok(x as u8)
@@ -502,11 +514,8 @@ fn parse_args(def: &CommandDef, params: &[Parameter]) -> Result<Vec<Arg>, ErrorE
                                         "{header} <{}>: unit {s} is not {}",
                                         p.name,
                                         match dimension {
-                                            Some(d) => format!(
-                                                "{}; allowed: {}",
-                                                d.noun(),
-                                                d.allowed()
-                                            ),
+                                            Some(d) =>
+                                                format!("{}; allowed: {}", d.noun(), d.allowed()),
                                             None => "allowed for a pure number; allowed: PCT"
                                                 .to_string(),
                                         }
@@ -761,7 +770,10 @@ params = [{ name = "mode", kind = "keyword", choices = ["COMPression", "BENDing"
         );
         assert_eq!(say(&mut d, "syst:err?").as_deref(), Some(r#"0,"No error""#));
         assert_eq!(say(&mut d, "*ESR?").as_deref(), Some("32")); // CME
-        assert_eq!(say(&mut d, "*IDN?;*OPC?;*TST?").as_deref(), Some("granlab,DEMO,7,1.0;1;0"));
+        assert_eq!(
+            say(&mut d, "*IDN?;*OPC?;*TST?").as_deref(),
+            Some("granlab,DEMO,7,1.0;1;0")
+        );
         assert_eq!(say(&mut d, "*ESE 36;*ESE?").as_deref(), Some("36"));
         say(&mut d, "*IDN");
         say(&mut d, "*CLS");
@@ -791,7 +803,10 @@ params = [{ name = "mode", kind = "keyword", choices = ["COMPression", "BENDing"
         say(&mut d, "CROS:SPE fast");
         assert!(err(&mut d).starts_with("-104,"));
         say(&mut d, "CROS:SPE");
-        assert_eq!(err(&mut d), r#"-109,"Missing parameter;CROSshead:SPEed needs <speed>""#);
+        assert_eq!(
+            err(&mut d),
+            r#"-109,"Missing parameter;CROSshead:SPEed needs <speed>""#
+        );
         say(&mut d, "CROS:SPE 1,2");
         assert!(err(&mut d).starts_with("-108,"));
         say(&mut d, "CROS:MOVE?");
@@ -813,7 +828,10 @@ params = [{ name = "mode", kind = "keyword", choices = ["COMPression", "BENDing"
         let mut d = device();
         let mut world = World::new(Default::default());
         say(&mut d, "CROS:SPE 60"); // 1 mm/s
-        assert_eq!(d.handle_line(Ok("CROS:MOVE 2;*OPC?;:MODE?"), 0.0), Response::Held);
+        assert_eq!(
+            d.handle_line(Ok("CROS:MOVE 2;*OPC?;:MODE?"), 0.0),
+            Response::Held
+        );
         assert!(d.is_held());
         let mut t = 0.0;
         let mut reply = None;

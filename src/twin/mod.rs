@@ -11,21 +11,30 @@
 //! - [`Twin::tick`] once per control tick, where the twin applies its state to the DEM world
 //!   (wall motions, pours, removals) and reads it back (loads, positions) to run its control
 //!   logic: limits, end-of-test criteria, level schedules;
-//! - [`Twin::drive`] before every DEM step, for twins whose walls follow a law finer than the
-//!   control tick (the shaker table's sine);
+//! - [`Twin::drive`] before every DEM step (with the time at the step's end), for twins whose
+//!   walls follow a law finer than the control tick (the crosshead, the shaker table's sine);
+//! - [`Twin::take_errors`] after each tick: errors the twin raised on its own go to its
+//!   error queue;
 //! - [`Twin::sample`] at the twin's acquisition rate, for its telemetry.
 //!
 //! What each twin is (identity, commands with units and ranges, telemetry channels, limits)
 //! is data: its definition file under `instruments/` ([`definition`]).
 
+pub mod clamshell;
 pub mod definition;
 pub mod device;
+pub mod instron;
+pub mod reference;
+pub mod shaker;
 
+pub use clamshell::{Clamshell, MouldRig};
 pub use definition::{
-    ChannelDef, CommandDef, CommandSpec, DefinitionError, Identity, InstrumentDefinition,
-    ParamDef, ParamKind, ParamKindSpec, ParamSpec, TelemetryDef, TwinSpec,
+    ChannelDef, CommandDef, CommandSpec, DefinitionError, Identity, InstrumentDefinition, ParamDef,
+    ParamKind, ParamKindSpec, ParamSpec, TelemetryDef, TwinSpec,
 };
 pub use device::{Arg, Command, Device, Response};
+pub use instron::Instron;
+pub use shaker::{Shaker, TableRig};
 
 use crate::dem::World;
 use crate::math::Real;
@@ -65,8 +74,17 @@ pub trait Twin: Send {
     /// Returns what happened on its own.
     fn tick(&mut self, world: &mut World, now: Real) -> Vec<TwinEvent>;
 
-    /// Called before each DEM step that starts at `now` [s]; the default does nothing.
-    fn drive(&mut self, _world: &mut World, _now: Real) {}
+    /// Called before each DEM step with `t_end` [s], the time at the end of that step: set
+    /// driven walls to their position and velocity at `t_end`, since the step evaluates its
+    /// forces there (the pipeline does not move `External` walls). The default does nothing.
+    fn drive(&mut self, _world: &mut World, _t_end: Real) {}
+
+    /// Errors the twin raised on its own since the last call (an overload, a limit that
+    /// stopped the crosshead, an abort): the bench queues them at each control tick, after
+    /// [`Twin::tick`], as if a command had failed. The default has none.
+    fn take_errors(&mut self) -> Vec<ErrorEntry> {
+        Vec::new()
+    }
 
     /// Current acquisition rate [Hz].
     fn sample_rate(&self) -> Real;
