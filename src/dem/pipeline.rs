@@ -223,6 +223,24 @@ impl Pipeline {
     }
 
     fn step_inner(&mut self, world: &mut World) -> Result<(), BlowUp> {
+        if world.bodies.is_empty() {
+            // Nothing to integrate (an empty rig waiting for a pour): just the clock, the
+            // walls and the tether anchors.
+            let dt = world.dt();
+            world.time += dt;
+            world.step += 1;
+            for w in &mut world.walls.walls {
+                w.advance_to(world.time);
+                w.force = Vector::zeros();
+                w.torque = Vector::zeros();
+                w.contacts = 0;
+            }
+            for t in &mut world.tethers {
+                t.anchor += t.anchor_velocity * dt;
+            }
+            self.stats.steps += 1;
+            return Ok(());
+        }
         if !world.forces_current {
             // The state was set from outside: check it before a force evaluation spreads a
             // bad value to the neighbours, so that the body at fault is the one named.

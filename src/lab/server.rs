@@ -146,12 +146,20 @@ pub struct Lab {
 struct Publisher {
     formats: Vec<TelemetryFormat>,
     senders: Vec<broadcast::Sender<Arc<str>>>,
+    /// Whether the definition's first channel is `time`, which the line format already
+    /// carries as its second field (so it is not repeated).
+    skip_time: Vec<bool>,
 }
 
 impl BenchObserver for Publisher {
     fn sample(&mut self, instrument: InstrumentId, seq: u64, time: Real, values: &[Real]) {
         let tx = &self.senders[instrument.0];
         if tx.receiver_count() > 0 {
+            let values = if self.skip_time[instrument.0] && !values.is_empty() {
+                &values[1..]
+            } else {
+                values
+            };
             let line = self.formats[instrument.0].line(seq, time, values);
             let _ = tx.send(Arc::from(line));
         }
@@ -172,15 +180,22 @@ impl Lab {
         let mut publisher = Publisher {
             formats: Vec::new(),
             senders: Vec::new(),
+            skip_time: Vec::new(),
         };
         for (k, name) in bench.names().iter().enumerate() {
             let def = bench.device(InstrumentId(k)).twin().definition();
+            let skip_time = def
+                .telemetry
+                .channels
+                .first()
+                .is_some_and(|c| c.name == "time");
             let format = TelemetryFormat {
                 twin: name.to_string(),
                 channels: def
                     .telemetry
                     .channels
                     .iter()
+                    .skip(usize::from(skip_time))
                     .map(|c| (c.name.clone(), c.unit.clone()))
                     .collect(),
             };
@@ -195,6 +210,7 @@ impl Lab {
             receivers.push((InstrumentId(k), rx));
             publisher.formats.push(format);
             publisher.senders.push(ttx);
+            publisher.skip_time.push(skip_time);
         }
         let stop = Arc::new(AtomicBool::new(false));
         let thread = {

@@ -190,3 +190,29 @@ fn the_shipped_definitions_load_and_the_reference_is_up_to_date() {
         assert_eq!(def.text, text, "{file}");
     }
 }
+
+#[test]
+fn telemetry_streams_at_the_acquisition_rate_in_simulation_time() {
+    let lab = lab();
+    let (header, mut rx) = lab.telemetry("instron").unwrap();
+    assert_eq!(
+        header,
+        "# instron telemetry: seq,time[s],extension[mm],load[N],strain[%],stress[kPa],contact[1]"
+    );
+    let format = granlab::protocol::telemetry::TelemetryFormat::parse_header(&header).unwrap();
+    let samples: Vec<(u64, f64, Vec<f64>)> = lab.runtime().block_on(async {
+        let mut out = Vec::new();
+        while out.len() < 50 {
+            let line = rx.recv().await.unwrap();
+            out.push(granlab::protocol::telemetry::parse_sample_line(&line).unwrap());
+        }
+        out
+    });
+    lab.stop().unwrap();
+    // 100 Hz by default: consecutive sequence numbers 10 ms apart, to within half a DEM step.
+    for pair in samples.windows(2) {
+        assert_eq!(pair[1].0, pair[0].0 + 1);
+        assert!((pair[1].1 - pair[0].1 - 0.01).abs() < 2.6e-6, "{pair:?}");
+        assert_eq!(pair[1].2.len(), format.channels.len());
+    }
+}
