@@ -201,16 +201,34 @@ impl Pipeline {
 
     /// Advances the world by `steps` steps.
     pub fn run(&mut self, world: &mut World, steps: u64) -> Result<(), BlowUp> {
-        for _ in 0..steps {
-            self.step(world)?;
-        }
-        Ok(())
+        // One entry into the pool for all the steps: entering it from outside costs a
+        // cross-thread hand-off (tens of microseconds), as much as a small scene's step.
+        let pool = self.pool.clone();
+        pool.install(|| {
+            for _ in 0..steps {
+                self.step_inner(world)?;
+            }
+            Ok(())
+        })
     }
 
     /// Advances the world by one step of [`World::dt`].
     pub fn step(&mut self, world: &mut World) -> Result<(), BlowUp> {
         let pool = self.pool.clone();
         pool.install(|| self.step_inner(world))
+    }
+
+    /// Runs `f` on the pipeline's thread pool, so that the steps it takes enter the pool
+    /// without a hand-off each (a caller that interleaves its own work between steps, like
+    /// the lab bench, wraps a batch of steps in one call).
+    pub fn install<R: Send>(&self, f: impl FnOnce() -> R + Send) -> R {
+        self.pool.install(f)
+    }
+
+    /// [`Pipeline::install`] with the pipeline itself handed to `f` (to step inside).
+    pub fn install_with<R: Send>(&mut self, f: impl FnOnce(&mut Pipeline) -> R + Send) -> R {
+        let pool = self.pool.clone();
+        pool.install(|| f(self))
     }
 
     /// Evaluates forces for the current state without moving anything (fills

@@ -278,28 +278,41 @@ impl Bench {
             }
         }
         let dt = self.world.dt();
-        for _ in 0..self.steps_per_tick {
-            let t_end = self.world.time + dt;
-            for inst in self.instruments.iter_mut() {
-                inst.device.twin_mut().drive(&mut self.world, t_end);
-            }
-            self.pipeline.step(&mut self.world)?;
-            let t = self.world.time;
-            for (k, inst) in self.instruments.iter_mut().enumerate() {
-                let s = &mut inst.sampler;
-                while s.due() <= t + 0.5 * dt {
-                    // A sample grid point passed: take one sample now, skip any others
-                    // that fell in the same step (a rate above 1/dt).
-                    let values = inst.device.twin_mut().sample(&self.world, t);
-                    observer.sample(InstrumentId(k), s.seq, t, &values);
-                    s.seq += 1;
-                    s.index += 1;
+        let steps = self.steps_per_tick;
+        let (world, instruments, pipeline) =
+            (&mut self.world, &mut self.instruments, &mut self.pipeline);
+        // The tick's steps run inside the DEM's thread pool (one hand-off per tick, not per
+        // step); the samples are handed to the observer afterwards, in order.
+        let mut samples: Vec<(usize, u64, Real, Vec<Real>)> = Vec::new();
+        let stepped = pipeline.install_with(|pipeline| -> Result<(), BlowUp> {
+            for _ in 0..steps {
+                let t_end = world.time + dt;
+                for inst in instruments.iter_mut() {
+                    inst.device.twin_mut().drive(world, t_end);
+                }
+                pipeline.step(world)?;
+                let t = world.time;
+                for (k, inst) in instruments.iter_mut().enumerate() {
+                    let s = &mut inst.sampler;
                     while s.due() <= t + 0.5 * dt {
+                        // A sample grid point passed: take one sample now, skip any others
+                        // that fell in the same step (a rate above 1/dt).
+                        let values = inst.device.twin_mut().sample(world, t);
+                        samples.push((k, s.seq, t, values));
+                        s.seq += 1;
                         s.index += 1;
+                        while s.due() <= t + 0.5 * dt {
+                            s.index += 1;
+                        }
                     }
                 }
             }
+            Ok(())
+        });
+        for (k, seq, t, values) in &samples {
+            observer.sample(InstrumentId(*k), *seq, *t, values);
         }
+        stepped?;
         // Errors raised during the steps (a limit that stopped the crosshead mid-tick) are
         // queued now, so a query at the next tick reads them.
         for inst in self.instruments.iter_mut() {
