@@ -9,6 +9,7 @@
 //! | `mould+x`, `mould-x` | the two clamshell halves: half-cylinders of the mould radius about z | frictionless | the clamshell (apart in x, then removed) |
 //! | `platen` | plane, normal -z, pinned, above the mould | grain | the Instron crosshead (z); the shaker table (x), as the column's top cap |
 //! | `indenter` | outside cylinder along y, radius 8 mm, inactive until the bending fixture is mounted | grain | the Instron crosshead (z) |
+//! | `support-x`, `support+x` | the 3-point bending supports: outside cylinders along y, radius 8 mm, at x = -span/2 and +span/2, axes at their radius above the floor; inactive until a column is laid on them | grain | fixed |
 //!
 //! The pinned platens are the "compression platens with pinned ends": particles touching them
 //! cannot slide on them. Nothing is poured: the clamshell twin pours from its hopper.
@@ -42,6 +43,11 @@ pub struct RigParams {
     pub platen_start: Real,
     /// Indenter radius [m] (default: 8e-3).
     pub indenter_radius: Real,
+    /// Radius of the bending supports [m] (default: 8e-3).
+    pub support_radius: Real,
+    /// Span between the bending supports' axes [m] (default: 80 mm, for a column 100 mm
+    /// long lying on them).
+    pub span: Real,
     /// DEM time step [s] (default: 5e-6).
     pub dt: Real,
 }
@@ -62,6 +68,8 @@ impl Default for RigParams {
             mould_height: 0.1,
             platen_start: 0.16,
             indenter_radius: 8e-3,
+            support_radius: 8e-3,
+            span: 0.08,
             dt: 5e-6,
         }
     }
@@ -76,6 +84,7 @@ impl RigParams {
             mould_radius: 0.015,
             mould_height: 0.06,
             platen_start: 0.09,
+            span: 0.048,
             ..RigParams::default()
         }
     }
@@ -98,6 +107,8 @@ pub struct Rig {
     pub platen: WallId,
     /// The bending indenter (on the crosshead, inactive until mounted).
     pub indenter: WallId,
+    /// The bending supports (-x, +x), inactive until a column is laid on them.
+    pub supports: [WallId; 2],
     /// Pourable shapes by keyword: Z, U, Z90, ROD, SPHERE.
     pub shapes: Vec<(String, TemplateId)>,
 }
@@ -163,6 +174,25 @@ pub fn build(params: &RigParams) -> Result<Rig, crate::dem::material::MaterialEr
     indenter.active = false;
     indenter.motion = WallMotion::External;
     let indenter = world.add_wall(indenter);
+    let mut supports = [WallId(0); 2];
+    for (k, (name, sx)) in [("support-x", -0.5), ("support+x", 0.5)]
+        .into_iter()
+        .enumerate()
+    {
+        let mut support = Wall::new(
+            name,
+            WallShape::Cylinder {
+                axis: vector(0.0, 1.0, 0.0),
+                radius: params.support_radius,
+                inside: false,
+                half_length: None,
+            },
+            grain,
+            vector(sx * params.span, 0.0, params.support_radius),
+        );
+        support.active = false;
+        supports[k] = world.add_wall(support);
+    }
     let mut shapes = Vec::new();
     for (keyword, shape) in [
         ("Z", Shape::z(params.d)),
@@ -182,6 +212,7 @@ pub fn build(params: &RigParams) -> Result<Rig, crate::dem::material::MaterialEr
         mould,
         platen,
         indenter,
+        supports,
         shapes,
     })
 }
@@ -197,6 +228,8 @@ mod tests {
         assert_eq!(w.get(rig.platen).name, "platen");
         assert_eq!(w.get(rig.mould[1]).name, "mould-x");
         assert!(!w.get(rig.indenter).active);
+        assert!(!w.get(rig.supports[0]).active && !w.get(rig.supports[1]).active);
+        assert_eq!(w.get(rig.supports[1]).origin.x, 0.024);
         assert_eq!(rig.shapes.len(), 5);
         assert_eq!(rig.world.bodies.len(), 0);
         assert_eq!(rig.world.dt(), 5e-6);

@@ -167,6 +167,7 @@ pub fn standard_bench(
         platen,
         indenter,
         shapes,
+        ..
     } = rig;
     let mut frame = FrameRig::compression(platen, rp.platen_start);
     frame.indenter = Some(indenter);
