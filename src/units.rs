@@ -480,21 +480,7 @@ mod tests {
 
     #[test]
     fn every_listed_unit_parses_and_the_si_unit_is_one() {
-        let all = [
-            Dimension::Length,
-            Dimension::Time,
-            Dimension::Velocity,
-            Dimension::Acceleration,
-            Dimension::Frequency,
-            Dimension::Angle,
-            Dimension::AngularVelocity,
-            Dimension::Mass,
-            Dimension::Density,
-            Dimension::Pressure,
-            Dimension::Force,
-            Dimension::Energy,
-        ];
-        for dim in all {
+        for dim in Dimension::ALL {
             assert_eq!(dim.factor(dim.si_unit()), Some(1.0), "{dim:?}");
             for (unit, factor) in dim.units() {
                 let got = parse(&format!("2 {unit}"), dim).unwrap();

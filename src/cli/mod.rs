@@ -8,7 +8,9 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 pub mod bench;
+pub mod info;
 pub mod instruments;
+pub mod recover;
 pub mod serve;
 pub mod sim;
 
@@ -32,6 +34,10 @@ pub enum Command {
     Serve(serve::ServeArgs),
     /// Print the twins' command reference (Markdown) from their definition files.
     Instruments(instruments::InstrumentsArgs),
+    /// Say what a recording (MCAP) holds: channels, counts, duration, parameters.
+    Info(info::InfoArgs),
+    /// Rewrite a damaged or truncated recording into a valid one and say what was lost.
+    Recover(recover::RecoverArgs),
 }
 
 /// How a subcommand failed, which decides the exit code.
@@ -66,6 +72,8 @@ pub fn main() -> ExitCode {
         Command::Sim(args) => sim::run(&args),
         Command::Serve(args) => serve::run(&args),
         Command::Instruments(args) => instruments::run(&args),
+        Command::Info(args) => info::run(&args),
+        Command::Recover(args) => recover::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -4,6 +4,7 @@
 //! granlab serve [--host 127.0.0.1] [--instron-port 5025] [--shaker-port 5026]
 //!               [--clamshell-port 5027] [--telemetry-offset 10] [--rig full|small]
 //!               [--instrument FILE]... [--pace realtime|free|<factor>] [--threads 2]
+//!               [--stop-after TIME] [--record FILE.mcap]
 //! ```
 //!
 //! Prints one line per twin, `<twin> listening on <addr>` (stdout, in the order instron,
@@ -12,7 +13,9 @@
 //! as `<twin> telemetry on <addr>`. A port of 0 picks a free one (the printed line says
 //! which). `--instrument FILE` replaces a twin's built-in definition with a file of the same
 //! schema (its `twin = ...` key says which twin). While simulation time falls behind the wall
-//! clock the real-time factor is reported on stderr.
+//! clock the real-time factor is reported on stderr. With `--record`, everything the twins
+//! exchange and stream is written to one MCAP file (see [`crate::record`]), finished on
+//! Ctrl-C.
 
 use std::net::{IpAddr, SocketAddr};
 use std::path::PathBuf;
@@ -25,6 +28,7 @@ use super::Failure;
 use crate::lab::server::{Lab, LabOptions, Pace, ServeError};
 use crate::lab::setup::{standard_bench, InstrumentFiles};
 use crate::lab::{BenchParams, RigParams};
+use crate::record::RecordOptions;
 
 /// Arguments of `granlab serve`.
 #[derive(Debug, Args)]
@@ -59,6 +63,9 @@ pub struct ServeArgs {
     /// Stop after this much simulated time (e.g. "10 s"); default: run until Ctrl-C.
     #[arg(long, value_name = "TIME")]
     pub stop_after: Option<String>,
+    /// Record every command, reply, telemetry sample and event to this MCAP file.
+    #[arg(long, value_name = "FILE")]
+    pub record: Option<PathBuf>,
 }
 
 fn parse_pace(text: &str) -> Result<Pace, Failure> {
@@ -114,6 +121,7 @@ pub fn run(args: &ServeArgs) -> Result<(), Failure> {
             pace,
             report_every: Duration::from_secs(5),
             stop_after,
+            record: args.record.clone().map(RecordOptions::new),
         },
     )
     .map_err(|e| Failure::Io(e.to_string()))?;

@@ -84,6 +84,8 @@ pub trait BenchObserver {
     fn sample(&mut self, _instrument: InstrumentId, _seq: u64, _time: Real, _values: &[Real]) {}
     /// A twin reported something on its own.
     fn event(&mut self, _instrument: InstrumentId, _event: &TwinEvent) {}
+    /// The acquisition rate of `instrument` was set to `rate` [Hz] at `time` [s].
+    fn rate(&mut self, _instrument: InstrumentId, _time: Real, _rate: Real) {}
     /// A line was answered: taken up at `received`, answered at `answered` [s].
     fn exchange(
         &mut self,
@@ -272,6 +274,7 @@ impl Bench {
             // A rate set by a command re-anchors the sample grid here.
             let rate = inst.device.twin().sample_rate();
             if rate != inst.sampler.rate {
+                observer.rate(InstrumentId(k), now, rate);
                 inst.sampler.rate = rate;
                 inst.sampler.anchor = now;
                 inst.sampler.index = 1;

@@ -42,6 +42,7 @@ use crate::protocol::server::{
     listen_tcp, serve_connection, ClientId, DeviceHandle, DeviceRequest,
 };
 use crate::protocol::telemetry::{listen_telemetry_tcp, TelemetryFormat};
+use crate::record::{RecordError, RecordOptions, Recorder};
 
 use super::bench::{Bench, BenchObserver, InstrumentId, RequestId};
 
@@ -65,6 +66,8 @@ pub struct LabOptions {
     pub report_every: Duration,
     /// Stop after this much simulation time [s] (default: never).
     pub stop_after: Option<Real>,
+    /// Record everything to this MCAP file (default: no recording).
+    pub record: Option<RecordOptions>,
 }
 
 impl Default for LabOptions {
@@ -73,6 +76,7 @@ impl Default for LabOptions {
             pace: Pace::RealTime,
             report_every: Duration::from_secs(5),
             stop_after: None,
+            record: None,
         }
     }
 }
@@ -110,6 +114,9 @@ pub enum ServeError {
     /// The simulation blew up.
     #[error(transparent)]
     BlowUp(#[from] BlowUp),
+    /// The recording could not be written.
+    #[error(transparent)]
+    Record(#[from] RecordError),
     /// The bench thread panicked (a bug).
     #[error("the bench thread stopped unexpectedly")]
     Panicked,
@@ -138,7 +145,7 @@ pub struct Lab {
     runtime: Option<Runtime>,
     wires: Vec<Wire>,
     stop: Arc<AtomicBool>,
-    thread: Option<JoinHandle<Result<(Bench, ServeSummary), BlowUp>>>,
+    thread: Option<JoinHandle<Result<(Bench, ServeSummary), ServeError>>>,
     next_client: std::sync::atomic::AtomicU64,
 }
 
@@ -149,10 +156,41 @@ struct Publisher {
     /// Whether the definition's first channel is `time`, which the line format already
     /// carries as its second field (so it is not repeated).
     skip_time: Vec<bool>,
+    /// The recording, if any.
+    recorder: Option<Recorder>,
 }
 
 impl BenchObserver for Publisher {
+    fn event(&mut self, instrument: InstrumentId, event: &crate::twin::TwinEvent) {
+        if let Some(r) = self.recorder.as_mut() {
+            r.event(instrument, event);
+        }
+    }
+
+    fn exchange(
+        &mut self,
+        instrument: InstrumentId,
+        request: RequestId,
+        line: &str,
+        received: Real,
+        answered: Real,
+        reply: Option<&str>,
+    ) {
+        if let Some(r) = self.recorder.as_mut() {
+            r.exchange(instrument, request, line, received, answered, reply);
+        }
+    }
+
+    fn rate(&mut self, instrument: InstrumentId, time: Real, rate: Real) {
+        if let Some(r) = self.recorder.as_mut() {
+            BenchObserver::rate(r, instrument, time, rate);
+        }
+    }
+
     fn sample(&mut self, instrument: InstrumentId, seq: u64, time: Real, values: &[Real]) {
+        if let Some(r) = self.recorder.as_mut() {
+            BenchObserver::sample(r, instrument, seq, time, values);
+        }
         let tx = &self.senders[instrument.0];
         if tx.receiver_count() > 0 {
             let values = if self.skip_time[instrument.0] && !values.is_empty() {
@@ -177,10 +215,15 @@ impl Lab {
             .map_err(ServeError::Runtime)?;
         let mut wires = Vec::new();
         let mut receivers = Vec::new();
+        let recorder = match options.record.clone() {
+            Some(opts) => Some(super::recording::create(&bench, opts, &[])?),
+            None => None,
+        };
         let mut publisher = Publisher {
             formats: Vec::new(),
             senders: Vec::new(),
             skip_time: Vec::new(),
+            recorder,
         };
         for (k, name) in bench.names().iter().enumerate() {
             let def = bench.device(InstrumentId(k)).twin().definition();
@@ -310,7 +353,7 @@ impl Lab {
         if let Some(runtime) = self.runtime.take() {
             runtime.shutdown_timeout(Duration::from_millis(200));
         }
-        Ok(result?)
+        result
     }
 
     /// Stops the bench at its next tick and returns it.
@@ -341,7 +384,7 @@ fn run_bench(
     mut publisher: Publisher,
     options: &LabOptions,
     stop: &AtomicBool,
-) -> Result<(Bench, ServeSummary), BlowUp> {
+) -> Result<(Bench, ServeSummary), ServeError> {
     let start = Instant::now();
     let t0 = bench.time();
     let mut waiting = Waiting::new();
@@ -401,6 +444,9 @@ fn run_bench(
             last_report = Instant::now();
             last_report_sim = bench.time();
         }
+    }
+    if let Some(recorder) = publisher.recorder.take() {
+        recorder.finish()?;
     }
     let summary = ServeSummary {
         time: bench.time(),

@@ -3,7 +3,8 @@
 //! and the `-113` it left in the error queue (the script is `pyvisa_instron.py` beside this
 //! file). The server runs in this process on free ports, unpaced (simulation time runs as
 //! fast as the DEM), so the client's waits (`*OPC?`) end as soon as the simulated operation
-//! is done.
+//! is done. The session is recorded: the recording holds every command, and it passes the
+//! official Python `mcap` reader.
 
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 use std::path::PathBuf;
@@ -13,6 +14,7 @@ use std::time::Duration;
 use granlab::lab::server::{Lab, LabOptions, Pace};
 use granlab::lab::setup::{standard_bench, InstrumentFiles};
 use granlab::lab::{BenchParams, RigParams};
+use granlab::record::RecordOptions;
 
 /// A Python with pyvisa and pyvisa-py, or why there is none.
 fn python() -> Result<PathBuf, String> {
@@ -52,12 +54,16 @@ fn pyvisa_drives_the_instron_twin_over_tcp() {
         ..RigParams::small()
     };
     let bench = standard_bench(&rig, BenchParams::default(), &InstrumentFiles::default()).unwrap();
+    let dir = std::env::temp_dir().join(format!("granlab-pyvisa-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let recording = dir.join("pyvisa.mcap");
     let lab = Lab::start(
         bench,
         LabOptions {
             pace: Pace::Free,
             report_every: Duration::from_secs(3600),
             stop_after: Some(120.0),
+            record: Some(RecordOptions::new(&recording)),
         },
     )
     .unwrap();
@@ -86,4 +92,35 @@ fn pyvisa_drives_the_instron_twin_over_tcp() {
     );
     eprintln!("pyvisa client read: {stdout}");
     assert!(summary.lines >= 20, "{summary:?}");
+
+    // The session's recording: every line the client sent is in it, and it passes the
+    // official Python reader with CRC validation.
+    let info = granlab::record::info(&recording).unwrap();
+    let commands = info.channel("/instron/command").unwrap().messages;
+    assert!(commands >= 15, "{commands} Instron commands recorded");
+    assert!(info.channel("/instron/telemetry").unwrap().messages > 0);
+    assert!(info.channel("/clamshell/command").unwrap().messages >= 3);
+    let check = Command::new(&python)
+        .arg(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/clients/check_mcap.py"))
+        .arg(&recording)
+        .output()
+        .unwrap();
+    let has_mcap = Command::new(&python)
+        .args(["-c", "import mcap"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if has_mcap {
+        assert!(
+            check.status.success(),
+            "check_mcap.py: {}{}",
+            String::from_utf8_lossy(&check.stdout),
+            String::from_utf8_lossy(&check.stderr)
+        );
+    } else {
+        assert!(
+            std::env::var_os("GRANLAB_REQUIRE_CLIENTS").is_none(),
+            "no mcap module"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -31,6 +31,7 @@ fn lab() -> Lab {
             pace: Pace::Free,
             report_every: Duration::from_secs(3600),
             stop_after: None,
+            record: None,
         },
     )
     .unwrap()
