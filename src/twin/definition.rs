@@ -90,6 +90,38 @@ pub struct CommandSpec {
     pub params: &'static [ParamSpec],
 }
 
+impl CommandSpec {
+    /// A setting: set and query forms, the set form taking `params`.
+    pub const fn value(id: &'static str, params: &'static [ParamSpec]) -> CommandSpec {
+        CommandSpec {
+            id,
+            set: true,
+            query: true,
+            params,
+        }
+    }
+
+    /// A query only, without parameters.
+    pub const fn query(id: &'static str) -> CommandSpec {
+        CommandSpec {
+            id,
+            set: false,
+            query: true,
+            params: &[],
+        }
+    }
+
+    /// An action: a set form taking `params`, no query form.
+    pub const fn action(id: &'static str, params: &'static [ParamSpec]) -> CommandSpec {
+        CommandSpec {
+            id,
+            set: true,
+            query: false,
+            params,
+        }
+    }
+}
+
 /// A parameter as the code expects it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ParamSpec {

@@ -15,57 +15,27 @@ const fn number(d: Dimension) -> ParamSpec {
 
 const INTEGER: &[ParamSpec] = &[ParamSpec::required(ParamKindSpec::Integer)];
 
-/// A value: set and query forms.
-const fn value(id: &'static str, params: &'static [ParamSpec]) -> CommandSpec {
-    CommandSpec {
-        id,
-        set: true,
-        query: true,
-        params,
-    }
-}
-
-/// A query without parameters.
-const fn query(id: &'static str) -> CommandSpec {
-    CommandSpec {
-        id,
-        set: false,
-        query: true,
-        params: &[],
-    }
-}
-
-/// A set command without parameters or query form.
-const fn action(id: &'static str) -> CommandSpec {
-    CommandSpec {
-        id,
-        set: true,
-        query: false,
-        params: &[],
-    }
-}
-
 /// The clamshell twin as its code implements it; `instruments/clamshell.toml` must match.
 pub const SPEC: TwinSpec = TwinSpec {
     twin: "clamshell",
     commands: &[
-        action("mould.close"),
-        action("mould.open"),
-        action("mould.remove"),
-        query("mould.state"),
-        value("mould.speed", &[number(Dimension::Velocity)]),
-        value("mould.gap", &[number(Dimension::Length)]),
-        value("pour.shape", &[ParamSpec::required(ParamKindSpec::Keyword)]),
-        value("pour.count", INTEGER),
-        value("pour.seed", INTEGER),
-        value("pour.height", &[number(Dimension::Length)]),
-        action("pour.start"),
-        query("pour.state"),
-        query("measure.force"),
-        query("measure.count"),
-        query("measure.height"),
-        query("measure.lost"),
-        value("data.rate", &[number(Dimension::Frequency)]),
+        CommandSpec::action("mould.close", &[]),
+        CommandSpec::action("mould.open", &[]),
+        CommandSpec::action("mould.remove", &[]),
+        CommandSpec::query("mould.state"),
+        CommandSpec::value("mould.speed", &[number(Dimension::Velocity)]),
+        CommandSpec::value("mould.gap", &[number(Dimension::Length)]),
+        CommandSpec::value("pour.shape", &[ParamSpec::required(ParamKindSpec::Keyword)]),
+        CommandSpec::value("pour.count", INTEGER),
+        CommandSpec::value("pour.seed", INTEGER),
+        CommandSpec::value("pour.height", &[number(Dimension::Length)]),
+        CommandSpec::action("pour.start", &[]),
+        CommandSpec::query("pour.state"),
+        CommandSpec::query("measure.force"),
+        CommandSpec::query("measure.count"),
+        CommandSpec::query("measure.height"),
+        CommandSpec::query("measure.lost"),
+        CommandSpec::value("data.rate", &[number(Dimension::Frequency)]),
     ],
     settings: &[
         ("lost_margin", Some(Dimension::Length)),

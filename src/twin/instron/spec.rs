@@ -19,36 +19,6 @@ const PERCENT: &[ParamSpec] = &[ParamSpec::required(ParamKindSpec::Number(None))
 const KEYWORD: &[ParamSpec] = &[ParamSpec::required(ParamKindSpec::Keyword)];
 const OPTIONAL_KEYWORD: &[ParamSpec] = &[ParamSpec::optional(ParamKindSpec::Keyword)];
 
-/// A query without parameters.
-const fn query(id: &'static str) -> CommandSpec {
-    CommandSpec {
-        id,
-        set: false,
-        query: true,
-        params: &[],
-    }
-}
-
-/// A set command without a query form.
-const fn action(id: &'static str, params: &'static [ParamSpec]) -> CommandSpec {
-    CommandSpec {
-        id,
-        set: true,
-        query: false,
-        params,
-    }
-}
-
-/// A value: set and query forms.
-const fn value(id: &'static str, params: &'static [ParamSpec]) -> CommandSpec {
-    CommandSpec {
-        id,
-        set: true,
-        query: true,
-        params,
-    }
-}
-
 /// Number of load-cell slots (`capacity_1` .. `capacity_6`).
 pub const CAPACITY_SLOTS: usize = 6;
 
@@ -56,47 +26,47 @@ pub const CAPACITY_SLOTS: usize = 6;
 pub const SPEC: TwinSpec = TwinSpec {
     twin: "instron-5800",
     commands: &[
-        query("frame.state"),
-        action("frame.unlock", &[]),
-        action("frame.return", &[]),
-        action("test.start", &[]),
-        action("test.stop", &[]),
-        query("test.reason"),
-        value("test.end.extension", LENGTH),
-        value("test.end.strain", PERCENT),
-        value("test.end.load", FORCE),
-        value("test.end.drop", PERCENT),
-        value("test.end.drop.minimum", FORCE),
-        value(
+        CommandSpec::query("frame.state"),
+        CommandSpec::action("frame.unlock", &[]),
+        CommandSpec::action("frame.return", &[]),
+        CommandSpec::action("test.start", &[]),
+        CommandSpec::action("test.stop", &[]),
+        CommandSpec::query("test.reason"),
+        CommandSpec::value("test.end.extension", LENGTH),
+        CommandSpec::value("test.end.strain", PERCENT),
+        CommandSpec::value("test.end.load", FORCE),
+        CommandSpec::value("test.end.drop", PERCENT),
+        CommandSpec::value("test.end.drop.minimum", FORCE),
+        CommandSpec::value(
             "test.end.contact",
             &[ParamSpec::required(ParamKindSpec::Bool)],
         ),
-        action("test.end.clear", OPTIONAL_KEYWORD),
-        value("limit.load", FORCE),
-        value("limit.extension.upper", LENGTH),
-        value("limit.extension.lower", LENGTH),
-        action("limit.clear", OPTIONAL_KEYWORD),
-        value("crosshead.speed", &[number(Dimension::Velocity)]),
-        value("crosshead.direction", KEYWORD),
-        query("crosshead.position"),
-        action("crosshead.move.absolute", LENGTH),
-        action("crosshead.move.relative", LENGTH),
-        action("crosshead.stop", &[]),
-        value("lcell.capacity", FORCE),
-        action("lcell.balance", &[]),
-        action("extension.zero", &[]),
-        action("strain.reset", &[]),
-        value("gauge.length", LENGTH),
-        value("specimen.diameter", LENGTH),
-        value("fixture", KEYWORD),
-        value("data.rate", &[number(Dimension::Frequency)]),
-        query("measure.load"),
-        query("measure.extension"),
-        query("measure.strain"),
-        query("measure.stress"),
-        query("measure.time"),
-        query("measure.contact"),
-        query("measure.peak"),
+        CommandSpec::action("test.end.clear", OPTIONAL_KEYWORD),
+        CommandSpec::value("limit.load", FORCE),
+        CommandSpec::value("limit.extension.upper", LENGTH),
+        CommandSpec::value("limit.extension.lower", LENGTH),
+        CommandSpec::action("limit.clear", OPTIONAL_KEYWORD),
+        CommandSpec::value("crosshead.speed", &[number(Dimension::Velocity)]),
+        CommandSpec::value("crosshead.direction", KEYWORD),
+        CommandSpec::query("crosshead.position"),
+        CommandSpec::action("crosshead.move.absolute", LENGTH),
+        CommandSpec::action("crosshead.move.relative", LENGTH),
+        CommandSpec::action("crosshead.stop", &[]),
+        CommandSpec::value("lcell.capacity", FORCE),
+        CommandSpec::action("lcell.balance", &[]),
+        CommandSpec::action("extension.zero", &[]),
+        CommandSpec::action("strain.reset", &[]),
+        CommandSpec::value("gauge.length", LENGTH),
+        CommandSpec::value("specimen.diameter", LENGTH),
+        CommandSpec::value("fixture", KEYWORD),
+        CommandSpec::value("data.rate", &[number(Dimension::Frequency)]),
+        CommandSpec::query("measure.load"),
+        CommandSpec::query("measure.extension"),
+        CommandSpec::query("measure.strain"),
+        CommandSpec::query("measure.stress"),
+        CommandSpec::query("measure.time"),
+        CommandSpec::query("measure.contact"),
+        CommandSpec::query("measure.peak"),
     ],
     settings: &[
         ("travel_lower", Some(Dimension::Length)),

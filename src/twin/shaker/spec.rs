@@ -22,63 +22,33 @@ const FORCE: &[ParamSpec] = &[number(Some(Dimension::Force))];
 const PURE: &[ParamSpec] = &[number(None)];
 const BOOL: &[ParamSpec] = &[ParamSpec::required(ParamKindSpec::Bool)];
 
-/// A value: set and query forms.
-const fn value(id: &'static str, params: &'static [ParamSpec]) -> CommandSpec {
-    CommandSpec {
-        id,
-        set: true,
-        query: true,
-        params,
-    }
-}
-
-/// A query without parameters.
-const fn query(id: &'static str) -> CommandSpec {
-    CommandSpec {
-        id,
-        set: false,
-        query: true,
-        params: &[],
-    }
-}
-
-/// A set command without parameters or query form.
-const fn action(id: &'static str) -> CommandSpec {
-    CommandSpec {
-        id,
-        set: true,
-        query: false,
-        params: &[],
-    }
-}
-
 /// The VG-100 twin as its code implements it; `instruments/vg-100.toml` must match.
 pub const SPEC: TwinSpec = TwinSpec {
     twin: "vg-100",
     commands: &[
-        value("source.frequency", FREQUENCY),
-        value("source.level", ACCELERATION),
-        value("control.ramp", PURE),
-        value("schedule.step", ACCELERATION),
-        value("schedule.interval", TIME),
-        value("schedule.maximum", ACCELERATION),
-        value("schedule.state", BOOL),
-        query("schedule.level"),
-        value("schedule.end.contact", BOOL),
-        value("schedule.end.debounce", TIME),
-        value("limit.stroke", LENGTH),
-        value("limit.velocity", VELOCITY),
-        value("limit.force", FORCE),
-        value("limit.tolerance", PURE),
-        action("initiate"),
-        action("abort"),
-        query("abort.reason"),
-        query("shaker.state"),
-        query("measure.level"),
-        query("measure.contact"),
-        query("measure.failure"),
-        query("measure.drive"),
-        value("data.rate", FREQUENCY),
+        CommandSpec::value("source.frequency", FREQUENCY),
+        CommandSpec::value("source.level", ACCELERATION),
+        CommandSpec::value("control.ramp", PURE),
+        CommandSpec::value("schedule.step", ACCELERATION),
+        CommandSpec::value("schedule.interval", TIME),
+        CommandSpec::value("schedule.maximum", ACCELERATION),
+        CommandSpec::value("schedule.state", BOOL),
+        CommandSpec::query("schedule.level"),
+        CommandSpec::value("schedule.end.contact", BOOL),
+        CommandSpec::value("schedule.end.debounce", TIME),
+        CommandSpec::value("limit.stroke", LENGTH),
+        CommandSpec::value("limit.velocity", VELOCITY),
+        CommandSpec::value("limit.force", FORCE),
+        CommandSpec::value("limit.tolerance", PURE),
+        CommandSpec::action("initiate", &[]),
+        CommandSpec::action("abort", &[]),
+        CommandSpec::query("abort.reason"),
+        CommandSpec::query("shaker.state"),
+        CommandSpec::query("measure.level"),
+        CommandSpec::query("measure.contact"),
+        CommandSpec::query("measure.failure"),
+        CommandSpec::query("measure.drive"),
+        CommandSpec::value("data.rate", FREQUENCY),
     ],
     settings: &[
         ("rated_force", Some(Dimension::Force)),
