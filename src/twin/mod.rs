@@ -26,6 +26,8 @@ pub mod device;
 pub mod instron;
 pub mod reference;
 pub mod shaker;
+#[cfg(test)]
+pub(crate) mod testing;
 
 pub use clamshell::{Clamshell, MouldRig};
 pub use definition::{

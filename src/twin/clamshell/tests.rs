@@ -12,132 +12,13 @@
 //! telemetry's channels and rate.
 
 use super::*;
-use crate::dem::{
-    BodyState, BodyTemplate, Material, Pipeline, Shape, Wall, WallShape, World, WorldParams,
-};
+use crate::dem::{BodyState, BodyTemplate, Material, Shape, Wall, WallShape, World, WorldParams};
 use crate::math::{vector, Real, Vector};
-use crate::twin::{Device, InstrumentDefinition, Response, Twin, TwinEvent};
+use crate::twin::testing::TwinLab as Lab;
+use crate::twin::InstrumentDefinition;
 
 const R: Real = 6e-3;
 const D: Real = 4e-3;
-
-/// The bench's loop, in miniature.
-struct Lab {
-    world: World,
-    pipeline: Pipeline,
-    device: Device,
-    steps_per_tick: u64,
-    held: bool,
-    reply: Option<Option<String>>,
-    rate: Real,
-    anchor: Real,
-    index: u64,
-    samples: Vec<(Real, Vec<Real>)>,
-    events: Vec<TwinEvent>,
-}
-
-impl Lab {
-    fn new(world: World, twin: Clamshell) -> Lab {
-        let rate = twin.sample_rate();
-        let steps_per_tick = ((1e-3 / world.dt()).round() as u64).max(1);
-        let anchor = world.time;
-        Lab {
-            world,
-            pipeline: Pipeline::new(1),
-            device: Device::new(Box::new(twin)),
-            steps_per_tick,
-            held: false,
-            reply: None,
-            rate,
-            anchor,
-            index: 0,
-            samples: Vec::new(),
-            events: Vec::new(),
-        }
-    }
-
-    fn now(&self) -> Real {
-        self.world.time
-    }
-
-    fn tick(&mut self) {
-        let now = self.world.time;
-        if self.held {
-            if let Some(reply) = self.device.resume(now) {
-                self.held = false;
-                self.reply = Some(reply);
-            }
-        }
-        let events = self.device.twin_mut().tick(&mut self.world, now);
-        self.events.extend(events);
-        for e in self.device.twin_mut().take_errors() {
-            self.device.report(e);
-        }
-        let rate = self.device.twin().sample_rate();
-        if rate != self.rate {
-            (self.rate, self.anchor, self.index) = (rate, now, 0);
-        }
-        let dt = self.world.dt();
-        for _ in 0..self.steps_per_tick {
-            let t_end = self.world.time + dt;
-            self.device.twin_mut().drive(&mut self.world, t_end);
-            self.pipeline.step(&mut self.world).expect("no blow-up");
-            let t = self.world.time;
-            let due = |i: u64| self.anchor + i as Real / self.rate;
-            if due(self.index) <= t + 0.5 * dt {
-                let values = self.device.twin_mut().sample(&self.world, t);
-                self.samples.push((t, values));
-                while due(self.index) <= t + 0.5 * dt {
-                    self.index += 1;
-                }
-            }
-        }
-        for e in self.device.twin_mut().take_errors() {
-            self.device.report(e);
-        }
-    }
-
-    fn run_until(&mut self, t: Real) {
-        while self.world.time + 1e-9 < t {
-            self.tick();
-        }
-    }
-
-    fn say(&mut self, line: &str) -> Option<String> {
-        assert!(!self.held, "a line is held");
-        match self.device.handle_line(Ok(line), self.now()) {
-            Response::Done(reply) => reply,
-            Response::Held => {
-                self.held = true;
-                None
-            }
-        }
-    }
-
-    fn ask(&mut self, line: &str) -> String {
-        self.say(line)
-            .unwrap_or_else(|| panic!("{line} gave no reply"))
-    }
-
-    /// Sends a line and runs ticks until it is answered; returns the reply and the time.
-    fn wait(&mut self, line: &str, timeout: Real) -> (Option<String>, Real) {
-        if let Some(reply) = self.say(line) {
-            return (Some(reply), self.now());
-        }
-        let deadline = self.now() + timeout;
-        self.tick();
-        while self.reply.is_none() {
-            assert!(self.now() < deadline, "{line} not answered by {deadline} s");
-            self.tick();
-        }
-        let t = self.now() - self.world.dt() * self.steps_per_tick as Real;
-        (self.reply.take().unwrap(), t)
-    }
-
-    fn error(&mut self) -> String {
-        self.ask("SYST:ERR?")
-    }
-}
 
 /// A floor, a clamshell of two frictionless halves about z, a sphere template.
 fn mould_world() -> (World, MouldRig) {
