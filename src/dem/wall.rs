@@ -241,9 +241,14 @@ impl Wall {
                 // at +90 degrees from `side` about the axis), so a closed mould pushes once.
                 let d = radial.dot(&side);
                 if d < 0.0 || (d == 0.0 && radial.dot(&axis.cross(&side)) <= 0.0) {
-                    return None;
+                    // Beyond the seam plane: only the half's edges can touch (a sphere
+                    // slipping through the gap of an opened mould meets the edge first).
+                    return edge_touch(&radial, r, radius, &axis.cross(&side));
                 }
-                curved_touch(&radial, r, radius, true)
+                // A thin shell: a centre inside touches the inner face, one outside (a
+                // sphere that got out through the gap) the outer face; both agree with the
+                // edges on the seam plane, so nothing jumps when a sphere crosses it.
+                curved_touch(&radial, r, radius, radial.norm() <= radius)
             }
         }
     }
@@ -306,6 +311,26 @@ fn curved_touch(radial: &Vector, r: Real, radius: Real, inside: bool) -> Option<
         delta,
         normal: if inside { outward } else { -outward },
         radius: (across * r).sqrt(),
+    })
+}
+
+/// Contact of a sphere with the nearer edge of a half-cylinder (lines at `±radius perp`
+/// from the axis, `radial` the sphere centre's offset from the axis, perpendicular to it),
+/// as with a flat wall (effective radius the sphere's: an edge has no curvature to give).
+#[inline]
+fn edge_touch(radial: &Vector, r: Real, radius: Real, perp: &Vector) -> Option<WallTouch> {
+    let q = [radial - perp * radius, radial + perp * radius]
+        .into_iter()
+        .min_by(|a, b| a.norm().total_cmp(&b.norm()))?;
+    let dist = q.norm();
+    let delta = r - dist;
+    if delta <= 0.0 || dist == 0.0 {
+        return None;
+    }
+    Some(WallTouch {
+        delta,
+        normal: -q / dist,
+        radius: r,
     })
 }
 
@@ -432,6 +457,37 @@ mod tests {
         );
         assert!(half.touch(&vector(-0.0245, 0.0, 0.0), 1e-3).is_some());
         assert!(half.touch(&vector(0.0245, 0.0, 0.0), 1e-3).is_none());
+    }
+
+    #[test]
+    fn a_half_cylinder_overlap_is_continuous_across_its_seam() {
+        // A sphere near the seam of the -x half (edge at y = +R), crossing the seam plane
+        // x = 0 inside and outside the radius: the overlap and the normal do not jump.
+        let half = Wall::new(
+            "mould",
+            WallShape::HalfCylinder {
+                axis: vector(0.0, 0.0, 1.0),
+                radius: 0.025,
+                side: vector(-1.0, 0.0, 0.0),
+            },
+            MaterialId(0),
+            Vector::zeros(),
+        );
+        let r = 1e-3;
+        for y in [0.0246, 0.0254] {
+            let a = half.touch(&vector(-1e-12, y, 0.0), r).unwrap();
+            let b = half.touch(&vector(1e-12, y, 0.0), r).unwrap();
+            assert!((a.delta - b.delta).abs() < 1e-9, "{y}: {} {}", a.delta, b.delta);
+            assert!((a.normal - b.normal).norm() < 1e-6, "{y}");
+            assert!((a.delta - (r - (y - 0.025_f64).abs())).abs() < 1e-9);
+        }
+        // Well beyond the seam and away from the edges: nothing.
+        assert!(half.touch(&vector(0.01, 0.0245, 0.0), r).is_none());
+        // Outside the shell on its side, away from it: nothing; close to its outer face:
+        // pushed outwards.
+        assert!(half.touch(&vector(-0.03, 0.0, 0.0), r).is_none());
+        let out = half.touch(&vector(-0.0255, 0.0, 0.0), r).unwrap();
+        assert!((out.delta - 0.0005).abs() < 1e-12 && out.normal.x > 0.99);
     }
 
     #[test]
