@@ -10,6 +10,7 @@
 //! | `platen` | plane, normal -z, pinned, above the mould | grain | the Instron crosshead (z); the shaker table (x), as the column's top cap |
 //! | `indenter` | outside cylinder along y, radius 8 mm, inactive until the bending fixture is mounted | grain | the Instron crosshead (z) |
 //! | `support-x`, `support+x` | the 3-point bending supports: outside cylinders along y, radius 8 mm, at x = -span/2 and +span/2, axes at their radius above the floor; inactive until a column is laid on them | grain | fixed |
+//! | `cap-x`, `cap+x` | the end caps that hold a column turned for bending at its pre-strain: planes with normals +x and -x, inactive until a column is laid on the supports | frictionless | fixed |
 //!
 //! The pinned platens are the "compression platens with pinned ends": particles touching them
 //! cannot slide on them. Nothing is poured: the clamshell twin pours from its hopper.
@@ -109,6 +110,8 @@ pub struct Rig {
     pub indenter: WallId,
     /// The bending supports (-x, +x), inactive until a column is laid on them.
     pub supports: [WallId; 2],
+    /// The end caps of a turned column (-x end, +x end), inactive until it is turned.
+    pub caps: [WallId; 2],
     /// Pourable shapes by keyword: Z, U, Z90, ROD, SPHERE.
     pub shapes: Vec<(String, TemplateId)>,
 }
@@ -193,6 +196,19 @@ pub fn build(params: &RigParams) -> Result<Rig, crate::dem::material::MaterialEr
         support.active = false;
         supports[k] = world.add_wall(support);
     }
+    let mut caps = [WallId(0); 2];
+    for (k, (name, sx)) in [("cap-x", 1.0), ("cap+x", -1.0)].into_iter().enumerate() {
+        let mut cap = Wall::new(
+            name,
+            WallShape::Plane {
+                normal: vector(sx, 0.0, 0.0),
+            },
+            slick,
+            vector(-0.5 * sx * params.mould_height, 0.0, 0.0),
+        );
+        cap.active = false;
+        caps[k] = world.add_wall(cap);
+    }
     let mut shapes = Vec::new();
     for (keyword, shape) in [
         ("Z", Shape::z(params.d)),
@@ -213,6 +229,7 @@ pub fn build(params: &RigParams) -> Result<Rig, crate::dem::material::MaterialEr
         platen,
         indenter,
         supports,
+        caps,
         shapes,
     })
 }
@@ -230,6 +247,7 @@ mod tests {
         assert!(!w.get(rig.indenter).active);
         assert!(!w.get(rig.supports[0]).active && !w.get(rig.supports[1]).active);
         assert_eq!(w.get(rig.supports[1]).origin.x, 0.024);
+        assert!(!w.get(rig.caps[0]).active && w.get(rig.caps[1]).name == "cap+x");
         assert_eq!(rig.shapes.len(), 5);
         assert_eq!(rig.world.bodies.len(), 0);
         assert_eq!(rig.world.dt(), 5e-6);

@@ -61,13 +61,22 @@ pub enum SetupError {
 impl InstrumentFiles {
     /// Reads each file and notes which twin it is for (its `twin = ...` key).
     pub fn read(paths: &[PathBuf]) -> Result<InstrumentFiles, SetupError> {
-        let mut files: Vec<(String, PathBuf, String)> = Vec::new();
+        let mut texts = Vec::new();
         for path in paths {
-            let name = path.display().to_string();
             let text = std::fs::read_to_string(path).map_err(|e| SetupError::Read {
-                file: name.clone(),
+                file: path.display().to_string(),
                 error: e.to_string(),
             })?;
+            texts.push((path.clone(), text));
+        }
+        InstrumentFiles::from_texts(texts)
+    }
+
+    /// Definition files given as (name for messages, text), e.g. a recording's attachments.
+    pub fn from_texts(texts: Vec<(PathBuf, String)>) -> Result<InstrumentFiles, SetupError> {
+        let mut files: Vec<(String, PathBuf, String)> = Vec::new();
+        for (path, text) in texts {
+            let name = path.display().to_string();
             // Only the twin key here; the full check happens when the twin's spec is known.
             let twin = match toml::from_str::<toml::Table>(&text) {
                 Ok(table) => table
@@ -84,7 +93,7 @@ impl InstrumentFiles {
                     first: first.1.display().to_string(),
                 });
             }
-            files.push((twin, path.clone(), text));
+            files.push((twin, path, text));
         }
         Ok(InstrumentFiles { files })
     }
@@ -192,6 +201,9 @@ pub fn standard_bench(
     mould_rig
         .check(&world)
         .map_err(|e| SetupError::Twin(e.to_string()))?;
+    // The pull hook's wire is the world's first tether, placed by the pull-test procedure
+    // on an as-poured bed; until then FIXTure HOOK is refused.
+    frame.hook = Some(0);
     let mut bench = Bench::new(world, bench);
     bench.add("instron", Box::new(Instron::new(instron, frame)));
     bench.add("shaker", Box::new(Shaker::new(shaker, table)));

@@ -188,9 +188,11 @@ impl Instron {
                 let fixture =
                     Fixture::from_keyword(keyword).ok_or_else(|| unknown_keyword(c, keyword))?;
                 self.setup_at_rest(c, "change fixtures")?;
-                if !self.rig.has(fixture) {
+                let placed = fixture != Fixture::Hook || self.hook_in_world;
+                if !self.rig.has(fixture) || !placed {
                     let what = match fixture {
                         Fixture::Bending => "no bending indenter",
+                        _ if self.rig.has(fixture) => "no hook yet (its wire is not placed)",
                         _ => "no hook (no wire)",
                     };
                     return Err(conflict(

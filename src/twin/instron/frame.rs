@@ -26,6 +26,9 @@ pub struct Instron {
     /// Each fixture's offset from the crosshead [m] (platen, indenter, hook); taken from
     /// the world at the first tick or drive.
     pub(super) offsets: Option<[Real; 3]>,
+    /// Whether the hook's wire is in the world (as of the last tick or drive): a rig may
+    /// name a wire that is placed later, once there is a bed to place the hook in.
+    pub(super) hook_in_world: bool,
     pub(super) active_dirty: bool,
     /// The current stretch of constant-velocity motion: where it started [m], the DEM step
     /// it was timed with [s] and the steps taken since, so that positions are
@@ -86,6 +89,7 @@ impl Instron {
             fixture,
             capacity,
             offsets: None,
+            hook_in_world: false,
             active_dirty: true,
             segment: (start, 0.0, 0),
             extension_zero: start,
@@ -235,6 +239,7 @@ impl Instron {
     /// Takes the fixtures' offsets from the world once, hands their walls to the crosshead,
     /// and sets which wall is active after a fixture change.
     fn attach(&mut self, world: &mut World) {
+        self.hook_in_world = self.rig.hook.is_some_and(|i| i < world.tethers.len());
         if self.offsets.is_none() {
             let start = self.rig.crosshead_start;
             let mut offsets = [0.0; 3];
