@@ -209,6 +209,23 @@ pub(crate) fn log(
 }
 
 #[derive(Serialize)]
+struct Mark<'a> {
+    time: f64,
+    name: &'a str,
+    values: &'a serde_json::Map<String, serde_json::Value>,
+}
+
+/// `/procedure/mark`.
+pub(crate) fn mark(
+    out: &mut Vec<u8>,
+    time: f64,
+    name: &str,
+    values: &serde_json::Map<String, serde_json::Value>,
+) {
+    write(out, &Mark { time, name, values });
+}
+
+#[derive(Serialize)]
 struct Stats {
     time: f64,
     step: u64,
@@ -516,6 +533,17 @@ mod tests {
         );
         reply(&mut out, 4, 1.0, 1.0, Some("0,\"No error\""));
         assert_eq!(parse(&out)["reply"], "0,\"No error\"");
+    }
+
+    #[test]
+    fn marks_carry_their_values_as_given() {
+        let mut out = Vec::new();
+        let values = json!({"target": 0.03, "test": "compression", "ok": true});
+        mark(&mut out, 2.5, "prestrain", values.as_object().unwrap());
+        assert_eq!(
+            parse(&out),
+            json!({"time": 2.5, "name": "prestrain", "values": values})
+        );
     }
 
     #[test]

@@ -62,6 +62,7 @@
 //! | `/<instrument>/event` | `granlab.Event` | `{time, message}` |
 //! | `/<instrument>/rate` | `granlab.Rate` | `{time, rate}`: the configured rate [Hz] from `time` on (before the first, the telemetry channel's `rate` metadata) |
 //! | `/log` | `foxglove.Log` | `{timestamp: {sec, nsec}, level, message, name, file, line}`, level 1 debug .. 5 fatal |
+//! | `/procedure/mark` | `granlab.Mark` | `{time, name, values: {key: number \| string \| bool}}`: a moment the procedure names ([`Recorder::mark`]); log time = `time` |
 //! | `/dem/stats` | `granlab.DemStats` | `{time, step, dt, kinetic_energy, contacts, wall_contacts, max_overlap, max_overlap_fraction, bodies, spheres}` |
 //! | `/dem/particles` | `foxglove.SceneUpdate` | one entity `particles` in frame `world` with a `SpherePrimitive` per sphere: pose, size = diameter, colour by body ([`body_color`]); for Foxglove's 3D panel |
 //! | `/dem/bodies` | `granlab.Bodies` | `{time, positions: [[x, y, z]], orientations: [[x, y, z, w]]}` per body: what analyses read |
@@ -70,6 +71,22 @@
 //! Metadata records: those of [`RunInfo`] in order, then `recording_end` `{messages,
 //! rejected}` (missing from a recovered file of a killed run). Attachments: those of
 //! [`RunInfo`], log time 0.
+//!
+//! **Marks** (`/procedure/mark`, every recording has the channel) are what a procedure says
+//! about its own progress, for the validator ([`crate::validate`]) to check against the
+//! telemetry. The procedures write, values in these units:
+//!
+//! | name | values |
+//! |---|---|
+//! | `prestrain` | `target` (pre-strain, fraction), `height_mm` (column height before it), `extension_mm` (Instron extension at its end); at the moment pre-straining ended |
+//! | `unmould` | `lost` (particles lost) |
+//! | `test_start` | `test`: `compression`, `bending`, `vibration` or `pull` |
+//! | `schedule` | `frequency_hz`, `start_g`, `step_g`, `interval_s`, `nominal_interval_s` (the lab protocol's interval, 10); at the shaker's `INITiate` |
+//! | `test_end` | `test`, `instrument` (`instron`, `shaker`), `criterion` (`strain`, `extension`, `contact`, `drop`, `load`), `target` (strain as a fraction, extension [mm], load [N]), `reason` (the instrument's reported reason) |
+//!
+//! A procedure describes itself in a `procedure` metadata record ([`schema::PROCEDURE_METADATA`]):
+//! `name`, `time_scale` (1 for the lab's timing; more than 1 when the protocol was compressed
+//! by that factor), and its parameters.
 //!
 //! # Reading and recovery
 //!

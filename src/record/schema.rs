@@ -23,6 +23,11 @@ pub const PARTICLES_TOPIC: &str = "/dem/particles";
 pub const BODIES_TOPIC: &str = "/dem/bodies";
 /// Topic of the walls (`granlab.Walls`).
 pub const WALLS_TOPIC: &str = "/dem/walls";
+/// Topic of the procedure's marks (`granlab.Mark`): the moments a procedure names.
+pub const MARK_TOPIC: &str = "/procedure/mark";
+/// Name of the metadata record a procedure writes about itself: `name`, `time_scale` (1
+/// for the lab's timing, more than 1 when the protocol was compressed by that factor), ...
+pub const PROCEDURE_METADATA: &str = "procedure";
 /// Frame of every 3D message.
 pub const FRAME_ID: &str = "world";
 /// Entity id of the particle scene: each update replaces the previous one.
@@ -238,6 +243,27 @@ pub(crate) fn rate_schema() -> SchemaDef {
     )
 }
 
+/// `/procedure/mark`.
+pub(crate) fn mark_schema() -> SchemaDef {
+    let name = "granlab.Mark";
+    def(
+        name,
+        object(
+            name,
+            "A moment a procedure names, with the values that describe it",
+            json!({
+                "time": time_field(),
+                "name": {"type": "string", "description": "what happened, e.g. prestrain, test_start, test_end"},
+                "values": {
+                    "type": "object",
+                    "description": "named values, each a number (in the unit the mark's documentation gives), a string or a boolean",
+                    "additionalProperties": {"type": ["number", "string", "boolean", "null"]},
+                },
+            }),
+        ),
+    )
+}
+
 /// `/dem/stats`.
 pub(crate) fn stats_schema() -> SchemaDef {
     let name = "granlab.DemStats";
@@ -379,6 +405,11 @@ pub(crate) fn instrument_metadata(
     m
 }
 
+/// Channel metadata of `/procedure/mark`.
+pub(crate) fn mark_metadata() -> BTreeMap<String, String> {
+    units([("time", "s")])
+}
+
 /// Channel metadata of `/dem/stats`.
 pub(crate) fn stats_metadata() -> BTreeMap<String, String> {
     units([
@@ -454,6 +485,7 @@ mod tests {
             telemetry_schema("instron", &channels),
             event_schema(),
             rate_schema(),
+            mark_schema(),
             stats_schema(),
             bodies_schema(),
             walls_schema(),

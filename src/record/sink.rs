@@ -63,6 +63,11 @@ pub(super) enum Op {
         file: String,
         line: u32,
     },
+    Mark {
+        time: f64,
+        name: String,
+        values: serde_json::Map<String, serde_json::Value>,
+    },
     Stats {
         time: f64,
         stats: StatsRecord,
@@ -90,6 +95,7 @@ struct InstrumentChannels {
 pub(super) struct Channels {
     instruments: Vec<InstrumentChannels>,
     log: u16,
+    mark: u16,
     stats: u16,
     particles: u16,
     bodies: u16,
@@ -145,6 +151,12 @@ impl Channels {
             schema::LOG_TOPIC.into(),
             BTreeMap::new(),
         )?;
+        let mark = add(
+            w,
+            schema::mark_schema(),
+            schema::MARK_TOPIC.into(),
+            schema::mark_metadata(),
+        )?;
         let stats = add(
             w,
             schema::stats_schema(),
@@ -172,6 +184,7 @@ impl Channels {
         Ok(Channels {
             instruments: list,
             log,
+            mark,
             stats,
             particles,
             bodies,
@@ -421,6 +434,10 @@ impl Sink {
                 let t = seconds_to_ns(time);
                 encode::log(&mut self.buf, t, level, &name, &message, &file, line);
                 self.emit(self.channels.log, t);
+            }
+            Op::Mark { time, name, values } => {
+                encode::mark(&mut self.buf, time, &name, &values);
+                self.emit(self.channels.mark, seconds_to_ns(time));
             }
             Op::Stats { time, stats } => {
                 encode::stats(&mut self.buf, time, &stats);

@@ -248,6 +248,17 @@ impl Recorder {
         });
     }
 
+    /// A mark of the procedure at `time` [s] (the message's log time) on `/procedure/mark`:
+    /// a moment it names (`prestrain`, `test_start`, `test_end`, ...) with the values that
+    /// describe it, each a number, a string or a boolean. The values are copied.
+    pub fn mark(&self, time: f64, name: &str, values: &serde_json::Map<String, serde_json::Value>) {
+        self.send(Op::Mark {
+            time,
+            name: name.to_string(),
+            values: values.clone(),
+        });
+    }
+
     /// Engine statistics at `time` [s].
     pub fn stats(&self, time: f64, stats: &StatsRecord) {
         self.send(Op::Stats {
@@ -379,10 +390,11 @@ mod tests {
         assert_eq!(s.messages["/press/reply"], 1);
         assert_eq!(s.messages["/door/telemetry"], 0);
         assert_eq!(s.messages["/log"], 1);
+        assert_eq!(s.messages["/procedure/mark"], 0);
         for t in ["/dem/particles", "/dem/bodies", "/dem/walls"] {
             assert_eq!(s.messages[t], 1, "{t}");
         }
-        assert_eq!(s.messages.len(), 2 * 5 + 5);
+        assert_eq!(s.messages.len(), 2 * 5 + 6);
         assert_eq!(s.total_messages, 50 + 2 + 1 + 3);
         assert_eq!((s.start, s.end), (0.0, 0.5));
         assert_eq!(s.rejected, 0);

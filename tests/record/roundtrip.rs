@@ -1,7 +1,7 @@
 //! A run's worth of recording read back exactly: three instruments (telemetry at 1 kHz,
 //! 1 kHz and 100 Hz for 2 s of simulated time, one rate change), commands with and without
-//! replies, events, procedure log lines at every level, engine statistics, particle
-//! snapshots; run metadata and attachments. Our reader must give back every count, log
+//! replies, events, procedure log lines at every level, procedure marks, engine statistics,
+//! particle snapshots; run metadata and attachments. Our reader must give back every count, log
 //! time and value bit for bit; every message must fit its channel's JSON schema; and both
 //! independent readers must accept the file.
 
@@ -155,6 +155,19 @@ const LEVELS: [LogLevel; 5] = [
     LogLevel::Fatal,
 ];
 
+/// The procedure marks: (time, name, values).
+fn marks() -> Vec<(f64, &'static str, Value)> {
+    vec![
+        (
+            0.4,
+            "prestrain",
+            json!({"target": 0.03, "height_mm": 100.0, "extension_mm": 3.0000000000000004}),
+        ),
+        (0.6, "test_start", json!({"test": "compression"})),
+        (1.9, "test_end", json!({"test": "compression", "ok": true})),
+    ]
+}
+
 /// Writes the run; returns its summary.
 fn write(path: &std::path::Path, compression: bool) -> record::RecordSummary {
     let mut options = RecordOptions::new(path);
@@ -189,6 +202,9 @@ fn write(path: &std::path::Path, compression: bool) -> record::RecordSummary {
             n as u32 + 1,
         );
     }
+    for (t, name, values) in marks() {
+        rec.mark(t, name, values.as_object().unwrap());
+    }
     for k in 0..200u64 {
         rec.stats(k as f64 / 100.0, &stats(k));
     }
@@ -214,6 +230,7 @@ fn expected_counts() -> BTreeMap<String, u64> {
         );
     }
     m.insert("/log".into(), 5);
+    m.insert("/procedure/mark".into(), 3);
     m.insert("/dem/stats".into(), 200);
     for t in ["/dem/particles", "/dem/bodies", "/dem/walls"] {
         m.insert(t.into(), 3);
@@ -288,6 +305,12 @@ fn check_contents(path: &std::path::Path) {
         assert_eq!(v["timestamp"]["nsec"], seconds_to_ns(0.1 * n as f64));
         assert_eq!(v["line"], n as u64 + 1);
         assert_eq!(v["file"], "compression.rhai");
+    }
+    let got = on(&all, "/procedure/mark");
+    assert_eq!(got.len(), 3);
+    for ((t, v), (time, name, values)) in got.into_iter().zip(marks()) {
+        assert_eq!(t, seconds_to_ns(time));
+        assert_eq!(v, json!({"time": time, "name": name, "values": values}));
     }
     for (k, (_, v)) in on(&all, "/dem/stats").into_iter().enumerate() {
         let s = stats(k as u64);
