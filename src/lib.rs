@@ -7,3 +7,4 @@ pub mod record;
 pub mod scene;
 pub mod twin;
 pub mod units;
+pub mod validate;

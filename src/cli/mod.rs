@@ -1,7 +1,8 @@
 //! The `granlab` command line: clap argument types and one file per subcommand.
 //!
 //! Exit codes (mapped here, in one place): 0 success; 1 the run failed (a blow-up, a
-//! settling that did not settle); 2 bad input (arguments, scene file); 3 I/O error.
+//! settling that did not settle, a recording that fails validation); 2 bad input
+//! (arguments, scene file, a recording that is not whole); 3 I/O error.
 
 use std::process::ExitCode;
 
@@ -13,6 +14,7 @@ pub mod instruments;
 pub mod recover;
 pub mod serve;
 pub mod sim;
+pub mod validate;
 
 /// granlab: a virtual materials-testing lab for granular matter.
 #[derive(Debug, Parser)]
@@ -38,6 +40,9 @@ pub enum Command {
     Info(info::InfoArgs),
     /// Rewrite a damaged or truncated recording into a valid one and say what was lost.
     Recover(recover::RecoverArgs),
+    /// Check a recording's protocol timing: rates, jitter, latencies, schedule, frequency,
+    /// end-of-test criteria.
+    Validate(validate::ValidateArgs),
 }
 
 /// How a subcommand failed, which decides the exit code.
@@ -74,6 +79,7 @@ pub fn main() -> ExitCode {
         Command::Instruments(args) => instruments::run(&args),
         Command::Info(args) => info::run(&args),
         Command::Recover(args) => recover::run(&args),
+        Command::Validate(args) => validate::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

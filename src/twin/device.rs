@@ -455,8 +455,9 @@ fn mask_param(unit: &ProgramUnit) -> Result<u8, ErrorEntry> {
     }
 }
 
-/// Checks and converts the parameters of a set command.
-fn parse_args(def: &CommandDef, params: &[Parameter]) -> Result<Vec<Arg>, ErrorEntry> {
+/// Checks and converts the parameters of a set command (also how the validator reads the
+/// settings a recorded line made).
+pub(crate) fn parse_args(def: &CommandDef, params: &[Parameter]) -> Result<Vec<Arg>, ErrorEntry> {
     let header = def.header.as_str();
     if params.len() > def.params.len() {
         return Err(ErrorEntry::with_detail(
