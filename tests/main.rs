@@ -9,7 +9,8 @@
 //! - [`twins`]: every command of every twin over the mock serial link, byte-level
 //!   exchanges, the shipped definitions and the generated reference.
 //! - [`record`]: MCAP recordings written, read back, killed, damaged and recovered, each
-//!   file checked by the official Python reader and an independent walk of the format.
+//!   file checked by the official Python reader and an independent walk of the format; and
+//!   validated against their protocol's timing (`granlab validate`).
 
 mod clients;
 mod physics;

@@ -1,8 +1,8 @@
 //! Recordings end to end: a [`granlab::record::Recorder`] writes, our readers read back,
-//! and every file a test writes is also checked by two readers that share no code with
-//! ours: the official Python `mcap` reader with CRC validation (`check_mcap.py`) and a
-//! standard-library walk of the format from its specification (`walk_mcap.py`), both in
-//! `tests/clients/`.
+//! the validator checks their protocol timing ([`validate`]), and the files are also checked
+//! by two readers that share no code with ours: the official Python `mcap` reader with CRC
+//! validation (`check_mcap.py`) and a standard-library walk of the format from its
+//! specification (`walk_mcap.py`), both in `tests/clients/`.
 //!
 //! The Python is `GRANLAB_PYTHON`, else `.venv/bin/python` in the repository (`.ci/run`
 //! creates it and installs `mcap`). When `GRANLAB_REQUIRE_CLIENTS` is set, a missing Python
@@ -13,6 +13,7 @@ mod crash;
 mod damage;
 mod jsonschema;
 mod roundtrip;
+mod validate;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
