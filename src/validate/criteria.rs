@@ -222,6 +222,7 @@ fn end_row(data: &Data, m: &Mark, shaker_runs: &[Run]) -> Check {
             match (t.channel(channel), target) {
                 (None, _) => Some(format!("the {instrument} telemetry has no `{channel}`")),
                 (_, None) => Some("the test_end mark has no `target`".to_string()),
+                _ if lo >= hi => Some(format!("no {channel} sample during the test")),
                 (Some(values), Some(target)) => {
                     let target = target * scale;
                     let tol = TARGET_TOLERANCE * target.abs();

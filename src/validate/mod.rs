@@ -19,7 +19,7 @@
 //! | `seq` | `/<i>/telemetry` | `seq` and `time` strictly increase | - |
 //! | `missed samples` | `/<i>/telemetry` | `seq` steps by 1 and no interval is over 1.5 / rate (a rate change re-anchors the grid: the first sample after it is due one new period later); a failure names the times around each gap | - |
 //! | `rate` | `/<i>/telemetry` | per stretch of one configured rate (the channel's `rate` metadata, then each `/<i>/rate` change), the mean interval between consecutive samples is 1 / rate | `dt x runs / intervals`: each sample lies within dt/2 of its grid point, so only the two ends of each run of consecutive intervals count |
-//! | `jitter` | `/<i>/telemetry` | max and rms of `interval - 1/rate` over consecutive samples; the max is under dt | `dt` |
+//! | `jitter` | `/<i>/telemetry` | max and rms of `interval - 1/rate` over consecutive samples (and from a rate change to the first sample after it, which places the new grid); the max is under dt | `dt` |
 //! | `reply latency` | `/<i>/reply` | every line without `*OPC?`/`*WAI` is answered (`answered - received`) within one control tick; lines that hold are reported (count, longest), not failed | `control_dt` |
 //! | `schedule levels` | `/shaker/telemetry` | for each scheduled test (`SCHEDule:STATe ON` at `INITiate`), the k-th level the `level` channel shows is `SOURce:LEVel + k SCHEDule:STEP`, none above `SCHEDule:MAXimum` | [`LEVEL_TOLERANCE_G`] (1 ug) |
 //! | `schedule timing` | `/shaker/telemetry` | level k first shows at `t0 + k SCHEDule:INTerval` (`t0` the `INITiate` tick), no level that was due is missing, the maximum is held one interval | a control tick plus the sample period: a step is taken at its instant and first shown by the next sample |

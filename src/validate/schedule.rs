@@ -189,7 +189,8 @@ fn timing_row(inst: &Instrument, runs: &[&Run], control_dt: Real) -> Check {
         let end = run.stopped.map_or(end, |s| s.min(end));
         let due = run.t0 + k as Real * s.interval;
         let tol = start_tolerance(inst, last_seen.last, control_dt);
-        let more = s.last_level().is_none_or(|last| (k as u64) <= last);
+        // (A zero step repeats the start level: the channel cannot show its steps.)
+        let more = s.last_level().is_some_and(|last| (k as u64) <= last);
         if more && end > due + tol {
             why.get_or_insert(format!(
                 "level {k} was due at t0 + {k} T = {} but the level stayed {} until t = {}",

@@ -67,9 +67,12 @@ struct Gap {
 /// Interval statistics of one segment.
 #[derive(Default)]
 struct Intervals {
+    /// Intervals between consecutive samples (no gap), their runs and sum [s].
     n: usize,
     runs: usize,
     sum: Real,
+    /// Intervals whose deviation is counted: those, and the one from the anchor.
+    jitter_n: usize,
     max_dev: Real,
     max_dev_at: Real,
     sum_dev2: Real,
@@ -147,18 +150,24 @@ pub(crate) fn check(inst: &Instrument, dt: Option<Real>) -> Vec<Check> {
                 in_run = false;
                 continue;
             }
-            if !in_run {
-                s.runs += 1;
-                in_run = true;
-            }
             let dev = d - period;
-            s.n += 1;
-            s.sum += d;
+            s.jitter_n += 1;
             s.sum_dev2 += dev * dev;
             if dev.abs() > s.max_dev {
                 s.max_dev = dev.abs();
                 s.max_dev_at = t.time[k];
             }
+            // The interval from the anchor places the grid (jitter), it does not time the
+            // rate: the mean counts intervals between samples only.
+            if k == seg.range.start {
+                continue;
+            }
+            if !in_run {
+                s.runs += 1;
+                in_run = true;
+            }
+            s.n += 1;
+            s.sum += d;
         }
         stats.push(s);
     }
@@ -317,7 +326,7 @@ fn rate_row(topic: &str, segments: &[Segment], stats: &[Intervals], dt: Real) ->
 fn jitter_row(topic: &str, segments: &[Segment], stats: &[Intervals], dt: Real) -> Check {
     let (mut n, mut sum2, mut max, mut max_at) = (0usize, 0.0, 0.0, Real::NAN);
     for s in stats {
-        n += s.n;
+        n += s.jitter_n;
         sum2 += s.sum_dev2;
         if s.max_dev > max {
             max = s.max_dev;

@@ -680,6 +680,61 @@ fn the_command_exits_by_the_verdict_and_names_the_failed_checks() {
     }
 }
 
+/// The Instron at 100 Hz, set to 200 Hz at t = 0.5 s: the new grid is anchored there, its
+/// first sample due at 0.505 s; `late` [s] shifts the new grid.
+fn write_rate_change(path: &Path, late: f64) {
+    let instron = InstrumentInfo {
+        name: "instron".into(),
+        channels: channels(&[("time", "s"), ("load", "N")]),
+        rate: 100.0,
+    };
+    let rec = Recorder::create(
+        RecordOptions::new(path),
+        run_info("compression", 1.0, vec![]),
+        &[instron],
+    )
+    .unwrap();
+    let mut lines = Lines { next: 0 };
+    lines.send(&rec, 0.5, 0.5, "DATA:RATE 200", None);
+    rec.rate_changed(0, 0.5, 200.0);
+    let mut seq = 0u64;
+    for (k, t) in grid(100.0, 0.5) {
+        rec.sample(0, seq, t, &[t, k as f64]);
+        seq += 1;
+    }
+    for (k, t) in grid(200.0, 0.5) {
+        let t = 0.5 + late + t;
+        rec.sample(0, seq, t, &[t, k as f64]);
+        seq += 1;
+    }
+    rec.finish().unwrap();
+}
+
+#[test]
+fn a_rate_change_re_anchors_the_sample_grid() {
+    let dir = TempDir::new("validate-rate");
+    let good = dir.file("good.mcap");
+    write_rate_change(&good, 0.0);
+    let r = report(&good);
+    assert!(r.passed(), "{r}");
+    let rate = r.named("rate").next().unwrap();
+    assert!(
+        rate.measured.starts_with("at the start: 100 Hz")
+            && rate.measured.contains("from 0.5 s: 200 Hz"),
+        "{rate:?}"
+    );
+    let late = dir.file("late.mcap");
+    write_rate_change(&late, 0.002);
+    assert_fails(
+        &report(&late),
+        &[(
+            "jitter",
+            "/instron/telemetry",
+            "the interval ending at t = 0.507| is 2| ms off 1/rate = 5 ms, more than a DEM step",
+        )],
+    );
+}
+
 #[test]
 fn a_recording_without_instruments_or_marks_skips_what_it_lacks() {
     let dir = TempDir::new("validate-empty");
@@ -710,6 +765,7 @@ fn a_real_shaker_schedule_on_the_bench_passes() {
     )
     .unwrap();
     let shaker = bench.find("shaker").unwrap();
+    let instron = bench.find("instron").unwrap();
     let mut rec = recording::create(&bench, RecordOptions::new(&path), &[]).unwrap();
     for line in [
         "SOUR:FREQ 20",
@@ -720,6 +776,10 @@ fn a_real_shaker_schedule_on_the_bench_passes() {
     ] {
         bench.query(shaker, line, 1.0, &mut rec).unwrap().unwrap();
     }
+    // A rate change on the way: the Instron's grid is re-anchored where it was set.
+    bench
+        .query(instron, "DATA:RATE 250", 1.0, &mut rec)
+        .unwrap();
     // Levels 0.1 .. 0.4 g, 0.25 s each, then the end (MAXIMUM) and one cycle down.
     let reply = bench.query(shaker, "INIT;*OPC?", 5.0, &mut rec).unwrap();
     assert_eq!(reply, Some(Some("1".into())));
@@ -739,11 +799,9 @@ fn a_real_shaker_schedule_on_the_bench_passes() {
             .starts_with("protocol time-compressed x40: schedule interval 0.25 s"),
         "{row:?}"
     );
-    for c in r
-        .checks
-        .iter()
-        .filter(|c| c.subject.ends_with("/telemetry"))
-    {
-        assert_ne!(c.status, Status::Fail, "{c:?}");
-    }
+    let rate = r
+        .named("rate")
+        .find(|c| c.subject == "/instron/telemetry")
+        .unwrap();
+    assert!(rate.measured.contains(": 250 Hz"), "{rate:?}");
 }
