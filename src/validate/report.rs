@@ -11,7 +11,7 @@ use serde::Serialize;
 pub enum Status {
     /// The recording meets the protocol here.
     Pass,
-    /// It does not; [`Check::reason`] says where and why.
+    /// It does not; the check's `reason` says where and why.
     Fail,
     /// Not applicable: the recording has no such instrument, topic or mark.
     Skip,

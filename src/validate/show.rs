@@ -9,7 +9,7 @@ pub(crate) fn sig(x: Real) -> String {
     digits(x, 4)
 }
 
-/// `n` significant digits (at least 1), in the shortest form: `19.9999` for 19.9999912 at
+/// `n` significant digits (at least 1), in the shortest form: `19.9999` for 19.999912 at
 /// six digits.
 pub(crate) fn digits(x: Real, n: usize) -> String {
     if !x.is_finite() {
@@ -67,7 +67,7 @@ mod tests {
         assert_eq!(sig(0.1), "0.1");
         assert_eq!(sig(19.994999), "19.99");
         assert_eq!(sig(2.5e-7), "2.5e-7");
-        assert_eq!(digits(19.9999912, 6), "19.9999");
+        assert_eq!(digits(19.999912, 6), "19.9999");
         assert_eq!(digits(20.0000004, 6), "20");
         assert_eq!(duration(0.0015), "1.5 ms");
         assert_eq!(duration(9.8e-6), "9.8 us");
