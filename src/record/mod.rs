@@ -87,7 +87,7 @@ mod sink;
 pub mod writer;
 
 #[cfg(test)]
-mod testing;
+pub(crate) mod testing;
 
 pub use encode::{body_color, ns_to_seconds, seconds_to_ns};
 pub use error::RecordError;
