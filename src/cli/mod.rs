@@ -11,6 +11,7 @@ pub mod bench;
 pub mod info;
 pub mod instruments;
 pub mod recover;
+pub mod replay;
 pub mod serve;
 pub mod sim;
 
@@ -38,6 +39,9 @@ pub enum Command {
     Info(info::InfoArgs),
     /// Rewrite a damaged or truncated recording into a valid one and say what was lost.
     Recover(recover::RecoverArgs),
+    /// Re-serve a recording's telemetry and replies on the twins' TCP ports at the recorded
+    /// timing (or faster or slower, from an offset, filtered by topic).
+    Replay(replay::ReplayArgs),
 }
 
 /// How a subcommand failed, which decides the exit code.
@@ -74,6 +78,7 @@ pub fn main() -> ExitCode {
         Command::Instruments(args) => instruments::run(&args),
         Command::Info(args) => info::run(&args),
         Command::Recover(args) => recover::run(&args),
+        Command::Replay(args) => replay::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
