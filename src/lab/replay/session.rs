@@ -4,15 +4,16 @@
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
 
 use tokio::net::TcpListener;
 use tokio::sync::{broadcast, mpsc};
 use tokio::task::{AbortHandle, JoinSet};
-use tokio::time::{sleep_until, Instant};
+use tokio::time::{sleep_until, timeout, Instant};
 
 use crate::protocol::server::{listen_tcp, DeviceHandle, DeviceRequest};
-use crate::protocol::telemetry::listen_telemetry_tcp;
+use crate::protocol::telemetry::serve_telemetry;
 use crate::record::ns_to_seconds;
 
 use super::super::server::Endpoint;
@@ -27,6 +28,13 @@ const BATCH: usize = 4096;
 
 /// Lines a telemetry viewer may fall behind by before it gets a `# lost` notice, as live.
 const TELEMETRY_QUEUE: usize = 8192;
+
+/// How long the end of a replay waits for the viewers to be sent their last lines [wall
+/// time]; a viewer that reads nothing is dropped after it.
+const VIEWER_GRACE: Duration = Duration::from_secs(2);
+
+/// The tasks writing the telemetry streams.
+type Viewers = Arc<Mutex<JoinSet<()>>>;
 
 /// One replayed instrument's wiring.
 struct Wire {
@@ -62,6 +70,7 @@ pub struct Replay {
     clock: Arc<ReplayClock>,
     wires: Vec<Wire>,
     tasks: Vec<AbortHandle>,
+    viewers: Viewers,
     lines: Arc<AtomicU64>,
 }
 
@@ -110,6 +119,7 @@ impl Replay {
             clock: Arc::new(clock),
             wires,
             tasks: Vec::new(),
+            viewers: Viewers::default(),
             lines: Arc::new(AtomicU64::new(0)),
         })
     }
@@ -188,11 +198,11 @@ impl Replay {
         };
         self.wire(name)?;
         let commands = bind(command).await?;
-        let viewers = bind(telemetry).await?;
+        let viewer_port = bind(telemetry).await?;
         let endpoint = Endpoint {
             name: name.to_string(),
             command: commands.local_addr().unwrap_or(command),
-            telemetry: viewers.local_addr().unwrap_or(telemetry),
+            telemetry: viewer_port.local_addr().unwrap_or(telemetry),
         };
         let clock = self.clock.clone();
         let lines = self.lines.clone();
@@ -205,21 +215,31 @@ impl Replay {
         tasks.push(tokio::spawn(async move {
             let _ = listen_tcp(commands, device).await;
         }));
-        let (header, tx) = (wire.header.clone(), wire.telemetry.clone());
-        tasks.push(tokio::spawn(async move {
-            let _ = listen_telemetry_tcp(viewers, header, tx).await;
-        }));
+        let header = wire.header.clone();
+        let tx = wire.telemetry.downgrade();
+        tasks.push(tokio::spawn(accept_viewers(
+            viewer_port,
+            header,
+            tx,
+            self.viewers.clone(),
+        )));
         self.tasks.extend(tasks.iter().map(|t| t.abort_handle()));
         Ok(endpoint)
     }
 
     /// Starts the clock and replays until the recording's end (forever when looping), then
-    /// closes the ports: telemetry streams end after their last line, command connections
-    /// are dropped.
+    /// closes the ports and returns once every telemetry stream has been written out (or
+    /// after a grace of 2 s for a viewer that does not read): the streams end after their
+    /// last line, command connections are dropped.
     pub async fn run(mut self) -> Result<ReplaySummary, ReplayError> {
         self.clock.begin(Instant::now());
         let result = self.play().await;
         self.stop();
+        let mut viewers = std::mem::take(&mut *lock(&self.viewers));
+        let _ = timeout(VIEWER_GRACE, async {
+            while viewers.join_next().await.is_some() {}
+        })
+        .await;
         result
     }
 
@@ -303,6 +323,38 @@ impl Replay {
 impl Drop for Replay {
     fn drop(&mut self) {
         self.stop();
+    }
+}
+
+/// Locks the viewer tasks (a panic elsewhere cannot leave them inconsistent: each
+/// operation on them is one call).
+fn lock(viewers: &Viewers) -> std::sync::MutexGuard<'_, JoinSet<()>> {
+    viewers.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Accepts telemetry viewers as
+/// [`listen_telemetry_tcp`](crate::protocol::telemetry::listen_telemetry_tcp) does (each gets
+/// `TCP_NODELAY`, its own receiver from accept time on and its own [`serve_telemetry`]
+/// task), but keeps their tasks in `viewers`, so that the end of the replay can wait for the
+/// last lines to be written. Holds only a weak handle on the channel: once the replay drops
+/// its sender the streams end.
+async fn accept_viewers(
+    listener: TcpListener,
+    header: String,
+    tx: broadcast::WeakSender<Arc<str>>,
+    viewers: Viewers,
+) {
+    while let Ok((stream, _peer)) = listener.accept().await {
+        let Some(rx) = tx.upgrade().map(|tx| tx.subscribe()) else {
+            return;
+        };
+        let _ = stream.set_nodelay(true);
+        let header = header.clone();
+        let mut viewers = lock(&viewers);
+        while viewers.try_join_next().is_some() {}
+        viewers.spawn(async move {
+            let _ = serve_telemetry(stream, header, rx).await;
+        });
     }
 }
 
