@@ -10,9 +10,11 @@
 //!   exchanges, the shipped definitions and the generated reference.
 //! - [`record`]: MCAP recordings written, read back, killed, damaged and recovered, each
 //!   file checked by the official Python reader and an independent walk of the format.
+//! - [`replay`]: `granlab replay` run as a user runs it, with a viewer and a client over TCP.
 
 mod clients;
 mod physics;
 mod protocol;
 mod record;
+mod replay;
 mod twins;
