@@ -5,7 +5,7 @@
 //!   determinism).
 //! - [`protocol`]: the SCPI transports byte for byte (line server, codec, client, telemetry
 //!   stream, emulated serial link) with a fake device.
-//! - [`clients`]: real clients (PyVISA) against the twins over TCP.
+//! - [`clients`]: real clients (PyVISA) against the twins over TCP, and against a replay.
 //! - [`twins`]: every command of every twin over the mock serial link, byte-level
 //!   exchanges, the shipped definitions and the generated reference.
 //! - [`record`]: MCAP recordings written, read back, killed, damaged and recovered, each

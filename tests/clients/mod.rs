@@ -1,5 +1,6 @@
 //! Real clients against the twins: PyVISA (the Python instrument library labs use) drives
-//! the Instron twin over TCP exactly as it would drive hardware.
+//! the Instron twin over TCP exactly as it would drive hardware, and queries a replay of a
+//! recording the same way.
 //!
 //! These tests need a Python with `pyvisa` and `pyvisa-py`: `GRANLAB_PYTHON` names it, else
 //! `.venv/bin/python` in the repository is tried (`.ci/run` creates that environment). When
@@ -7,3 +8,4 @@
 //! otherwise the test says it was skipped.
 
 mod pyvisa;
+mod replay;

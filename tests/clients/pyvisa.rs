@@ -17,7 +17,7 @@ use granlab::lab::{BenchParams, RigParams};
 use granlab::record::RecordOptions;
 
 /// A Python with pyvisa and pyvisa-py, or why there is none.
-fn python() -> Result<PathBuf, String> {
+pub(super) fn python() -> Result<PathBuf, String> {
     let candidates: Vec<PathBuf> = match std::env::var_os("GRANLAB_PYTHON") {
         Some(p) => vec![PathBuf::from(p)],
         None => vec![PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python")],
