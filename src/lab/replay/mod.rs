@@ -94,12 +94,12 @@
 //! # }
 //! ```
 
-mod answers;
-mod clock;
-mod error;
-mod plan;
+pub mod answers;
+pub mod clock;
+pub mod error;
+pub mod plan;
 mod samples;
-mod session;
+pub mod session;
 
 #[cfg(test)]
 mod tests;

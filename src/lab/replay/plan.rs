@@ -215,20 +215,6 @@ fn columns(
     }
 }
 
-/// A field of a recorded message, or the error naming it.
-fn field<'a>(
-    path: &Path,
-    m: &'a record::RecordedMessage,
-    name: &'static str,
-) -> Result<&'a Value, ReplayError> {
-    m.data.get(name).ok_or_else(|| ReplayError::BadMessage {
-        path: path.into(),
-        topic: m.topic.clone(),
-        time: m.time(),
-        field: name,
-    })
-}
-
 /// Loads the recorded exchanges (`/<i>/command` joined with `/<i>/reply` by request
 /// number) of the instruments whose replies are re-served, in one pass over the file.
 fn load_exchanges(path: &Path, plans: &mut [(InstrumentPlan, bool)]) -> Result<(), ReplayError> {
@@ -259,20 +245,24 @@ fn load_exchanges(path: &Path, plans: &mut [(InstrumentPlan, bool)]) -> Result<(
             time: m.time(),
             field,
         };
-        let request = field(path, &m, "request")?
-            .as_u64()
+        let request = m
+            .data
+            .get("request")
+            .and_then(Value::as_u64)
             .ok_or_else(|| bad("request"))?;
         match kind {
             InstrumentTopic::Command => {
-                let line = field(path, &m, "line")?
-                    .as_str()
+                let line = m
+                    .data
+                    .get("line")
+                    .and_then(Value::as_str)
                     .ok_or_else(|| bad("line"))?;
                 open.insert((k, request), (m.log_time_ns, line.to_string()));
             }
             InstrumentTopic::Reply => {
-                let reply = match field(path, &m, "reply")? {
-                    Value::Null => None,
-                    Value::String(s) => Some(s.as_str()),
+                let reply = match m.data.get("reply") {
+                    Some(Value::Null) => None,
+                    Some(Value::String(s)) => Some(s.as_str()),
                     _ => return Err(bad("reply")),
                 };
                 // A reply whose command is not in the file (a recording cut between the
