@@ -12,6 +12,7 @@ pub mod bench;
 pub mod info;
 pub mod instruments;
 pub mod recover;
+pub mod replay;
 pub mod serve;
 pub mod sim;
 pub mod validate;
@@ -43,6 +44,9 @@ pub enum Command {
     /// Check a recording's protocol timing: rates, jitter, latencies, schedule, frequency,
     /// end-of-test criteria.
     Validate(validate::ValidateArgs),
+    /// Re-serve a recording's telemetry and replies on the twins' TCP ports at the recorded
+    /// timing (or faster or slower, from an offset, filtered by topic).
+    Replay(replay::ReplayArgs),
 }
 
 /// How a subcommand failed, which decides the exit code.
@@ -80,6 +84,7 @@ pub fn main() -> ExitCode {
         Command::Info(args) => info::run(&args),
         Command::Recover(args) => recover::run(&args),
         Command::Validate(args) => validate::run(&args),
+        Command::Replay(args) => replay::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
