@@ -119,6 +119,12 @@ pub struct Wall {
     pub contacts: u32,
     /// Work done by the wall on the particles since the start [J].
     pub work: Real,
+    /// A half-cylinder's edges touch spheres beyond its seam plane (default: false). Off
+    /// while the mould is closed: the other half continues the surface there, and edges
+    /// would push a sphere at the seam twice. The clamshell turns them on once the halves
+    /// part, so a sphere slipping through the gap meets an edge instead of jumping into
+    /// the face.
+    pub edges: bool,
 }
 
 impl Wall {
@@ -139,6 +145,7 @@ impl Wall {
             torque: Vector::zeros(),
             contacts: 0,
             work: 0.0,
+            edges: false,
         }
     }
 
@@ -241,9 +248,13 @@ impl Wall {
                 // at +90 degrees from `side` about the axis), so a closed mould pushes once.
                 let d = radial.dot(&side);
                 if d < 0.0 || (d == 0.0 && radial.dot(&axis.cross(&side)) <= 0.0) {
-                    // Beyond the seam plane: only the half's edges can touch (a sphere
-                    // slipping through the gap of an opened mould meets the edge first).
-                    return edge_touch(&radial, r, radius, &axis.cross(&side));
+                    // Beyond the seam plane: only the half's edges can touch, once the
+                    // mould has opened (a sphere slipping through the gap meets an edge).
+                    return if self.edges {
+                        edge_touch(&radial, r, radius, &axis.cross(&side))
+                    } else {
+                        None
+                    };
                 }
                 // A thin shell: a centre inside touches the inner face, one outside (a
                 // sphere that got out through the gap) the outer face; both agree with the
@@ -463,7 +474,7 @@ mod tests {
     fn a_half_cylinder_overlap_is_continuous_across_its_seam() {
         // A sphere near the seam of the -x half (edge at y = +R), crossing the seam plane
         // x = 0 inside and outside the radius: the overlap and the normal do not jump.
-        let half = Wall::new(
+        let mut half = Wall::new(
             "mould",
             WallShape::HalfCylinder {
                 axis: vector(0.0, 0.0, 1.0),
@@ -474,10 +485,20 @@ mod tests {
             Vector::zeros(),
         );
         let r = 1e-3;
+        assert!(
+            half.touch(&vector(1e-12, 0.0246, 0.0), r).is_none(),
+            "closed: no edges"
+        );
+        half.edges = true;
         for y in [0.0246, 0.0254] {
             let a = half.touch(&vector(-1e-12, y, 0.0), r).unwrap();
             let b = half.touch(&vector(1e-12, y, 0.0), r).unwrap();
-            assert!((a.delta - b.delta).abs() < 1e-9, "{y}: {} {}", a.delta, b.delta);
+            assert!(
+                (a.delta - b.delta).abs() < 1e-9,
+                "{y}: {} {}",
+                a.delta,
+                b.delta
+            );
             assert!((a.normal - b.normal).norm() < 1e-6, "{y}");
             assert!((a.delta - (r - (y - 0.025_f64).abs())).abs() < 1e-9);
         }

@@ -379,6 +379,7 @@ impl Clamshell {
                     w.set_motion(WallMotion::External, t);
                 }
                 w.set_state(h.closed[k] + h.sides[k] * p, h.sides[k] * v);
+                w.edges = p > 0.0;
                 if !moving {
                     w.set_motion(WallMotion::Fixed, t);
                 }
