@@ -2,6 +2,7 @@ pub mod cli;
 pub mod dem;
 pub mod lab;
 pub mod math;
+pub mod procedure;
 pub mod protocol;
 pub mod record;
 pub mod scene;

@@ -15,6 +15,7 @@
 
 mod clients;
 mod physics;
+mod procedure;
 mod protocol;
 mod record;
 mod replay;

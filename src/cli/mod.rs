@@ -13,6 +13,8 @@ pub mod info;
 pub mod instruments;
 pub mod recover;
 pub mod replay;
+pub mod rerun;
+pub mod run;
 pub mod serve;
 pub mod sim;
 pub mod validate;
@@ -29,6 +31,10 @@ pub struct Cli {
 /// The subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Run a procedure (default: uniaxial compression of a Z column) and record it.
+    Run(run::RunArgs),
+    /// Run a recorded procedure again and say whether it matches the recording.
+    Rerun(rerun::RerunArgs),
     /// Time the DEM core on a built-in benchmark scene.
     Bench(bench::BenchArgs),
     /// Run a scene file (default: the built-in mould pour) and write its CSV outputs.
@@ -77,6 +83,8 @@ impl Failure {
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Run(args) => run::run(&args),
+        Command::Rerun(args) => rerun::run(&args),
         Command::Bench(args) => bench::run(&args),
         Command::Sim(args) => sim::run(&args),
         Command::Serve(args) => serve::run(&args),

@@ -1,0 +1,61 @@
+// 3-point bending (SPEC section 2): build a column, hold it at its pre-strain between
+// fixed end caps, turn it 90 degrees onto the supports (by hand), mount the indenter and
+// push it down at mid-span at a constant speed until the indentation reaches half the
+// column's diameter. The force-indentation curve is the Instron's telemetry (linear rise,
+// peak, decay; failure where the load drops to zero).
+
+import "column" as column;
+
+fn params() {
+    #{
+        shape: #{ value: "Z", choices: ["Z", "U", "Z90", "ROD", "SPHERE"], doc: "particle shape" },
+        count: #{ value: 190, min: 1, max: 100000, doc: "particles poured" },
+        layers: #{ value: 4, min: 1, max: 100, doc: "pours the count is split into" },
+        seed: #{ value: 1, min: 0, max: 2000000, doc: "seed of the pours" },
+        eps0: #{ value: 0.03, min: 0.0, max: 0.3, doc: "pre-strain (fraction of the initial height)" },
+        speed: #{ value: 600.0, min: 0.001, max: 1000.0, doc: "crosshead speed [mm/min]" },
+        lab_speed: #{ value: 5.0, min: 0.001, max: 1000.0, doc: "the lab protocol's crosshead speed [mm/min]" },
+        touch_load: #{ value: 0.002, min: 0.0, max: 100.0, doc: "load that marks first contact [N]" },
+        mould_speed: #{ value: 50.0, min: 0.01, max: 100.0, doc: "speed of the mould halves when opening [mm/s]" },
+        stand: #{ value: 0.05, min: 0.0, max: 10.0, doc: "time the column stands before it is turned [s]" },
+        settle: #{ value: 0.1, min: 0.0, max: 10.0, doc: "time the turned column settles on the supports [s]" },
+        time_scale: #{ value: 120.0, min: 1.0, max: 1e6, doc: "speed / lab_speed (recorded for the validator)" },
+        rig: #{ value: "small", choices: ["small", "full"], doc: "rig size" },
+        trials: #{ value: 1, min: 1, max: 100, doc: "runs, seeds seed, seed + 1, ... (one recording each)" },
+    }
+}
+
+plan(2.5);
+let col = column::build(PARAMS);
+stage("turn onto the supports");
+let turned = turn_onto_supports();
+log(`turned: ${fixed(turned.length_mm, 2)} mm long, top at ${fixed(turned.top_mm, 2)} mm`);
+wait(PARAMS.settle);
+snapshot();
+// Back to SETUP to change fixtures (the column no longer touches the platen).
+command("instron", "FRAM:RET");
+query("instron", "*OPC?");
+command("instron", "FIXT BEND");
+stage("bending");
+let depth = col.diameter_mm / 2.0;
+let touch = column::approach(PARAMS, turned.top_mm + 2.0);
+mark("test_start", #{ test: "bending" });
+command("instron", "EXT:ZERO");
+command("instron", "TEST:END:CLE");
+command("instron", `TEST:END:EXT ${depth}`);
+command("instron", `CROS:SPE ${PARAMS.speed}`);
+command("instron", "FRAM:UNL");
+command("instron", "TEST:STAR");
+query("instron", "*OPC?");
+let reason = query("instron", "TEST:REAS?");
+let reached = query_num("instron", "MEAS:EXT?");
+let peak = query_num("instron", "MEAS:PEAK?");
+mark("test_end", #{
+    test: "bending", instrument: "instron", criterion: "extension",
+    target: depth, reached: reached, reason: reason, peak_n: peak,
+});
+snapshot();
+if reason != "END:EXTENSION" {
+    throw `bending ended with ${reason} at ${reached} mm instead of ${depth} mm`;
+}
+log(`indented ${fixed(reached, 3)} mm; peak ${fixed(peak, 5)} N`);

@@ -1,0 +1,55 @@
+// Uniaxial compression of a column (SPEC section 2): build the column (pour, pre-strain
+// to eps0, un-mould), reset the strain to zero, and compress it at a constant crosshead
+// speed until the strain reaches strain_end. The stress-strain curve is the Instron's
+// telemetry; the analyses fit it for eps <= 0.05.
+//
+// The lab compresses at a few mm/min; here the crosshead runs at `speed` (default
+// 600 mm/min, still quasi-static for these soft grains: the inertial number stays below
+// 1e-3), and `time_scale` records how much faster than the lab protocol that is.
+
+import "column" as column;
+
+fn params() {
+    #{
+        shape: #{ value: "Z", choices: ["Z", "U", "Z90", "ROD", "SPHERE"], doc: "particle shape" },
+        count: #{ value: 190, min: 1, max: 100000, doc: "particles poured" },
+        layers: #{ value: 4, min: 1, max: 100, doc: "pours the count is split into" },
+        seed: #{ value: 1, min: 0, max: 2000000, doc: "seed of the pours" },
+        eps0: #{ value: 0.03, min: 0.0, max: 0.3, doc: "pre-strain (fraction of the initial height)" },
+        strain_end: #{ value: 10.0, min: 0.1, max: 50.0, doc: "strain at which compression ends [%], counted from the un-moulding" },
+        speed: #{ value: 600.0, min: 0.001, max: 1000.0, doc: "crosshead speed [mm/min]" },
+        lab_speed: #{ value: 5.0, min: 0.001, max: 1000.0, doc: "the lab protocol's crosshead speed [mm/min]" },
+        touch_load: #{ value: 0.002, min: 0.0, max: 100.0, doc: "load that marks first contact with the packing [N]" },
+        mould_speed: #{ value: 50.0, min: 0.01, max: 100.0, doc: "speed of the mould halves when opening [mm/s]" },
+        stand: #{ value: 0.3, min: 0.0, max: 10.0, doc: "time the column stands free before the test [s]" },
+        time_scale: #{ value: 120.0, min: 1.0, max: 1e6, doc: "speed / lab_speed (recorded for the validator)" },
+        rig: #{ value: "small", choices: ["small", "full"], doc: "rig size" },
+        trials: #{ value: 1, min: 1, max: 100, doc: "runs, seeds seed, seed + 1, ... (one recording each)" },
+    }
+}
+
+if (PARAMS.speed / PARAMS.lab_speed - PARAMS.time_scale).abs() > 1e-6 * PARAMS.time_scale {
+    throw `time_scale is ${PARAMS.time_scale}, but speed / lab_speed = ${PARAMS.speed / PARAMS.lab_speed}; set them consistently`;
+}
+plan(1.6);
+let col = column::build(PARAMS);
+stage("compression");
+mark("test_start", #{ test: "compression" });
+command("instron", "STR:RES");
+command("instron", "TEST:END:CLE");
+command("instron", `TEST:END:STR ${PARAMS.strain_end}`);
+command("instron", `CROS:SPE ${PARAMS.speed}`);
+command("instron", "FRAM:UNL");
+command("instron", "TEST:STAR");
+query("instron", "*OPC?");
+let reason = query("instron", "TEST:REAS?");
+let strain = query_num("instron", "MEAS:STR?");
+mark("test_end", #{
+    test: "compression", instrument: "instron", criterion: "strain",
+    target: PARAMS.strain_end / 100.0, reached: strain / 100.0, reason: reason,
+});
+snapshot();
+if reason != "END:STRAIN" {
+    throw `compression ended with ${reason} at ${strain} % instead of reaching ${PARAMS.strain_end} %`;
+}
+log(`compressed to ${fixed(strain, 3)} %; peak load ${fixed(query_num("instron", "MEAS:PEAK?"), 5)} N`);

@@ -1,0 +1,56 @@
+// Pull test (SPEC section 2): pour an aggregate into the closed mould, lay a hook particle
+// in its top layer on a wire to the crosshead, and pull it out at a constant speed. The
+// result is the size of the entangled cluster lifted: the particles whose centre ends up
+// above the bed.
+
+fn params() {
+    #{
+        shape: #{ value: "Z", choices: ["Z", "U", "Z90", "ROD", "SPHERE"], doc: "particle shape of the bed" },
+        hook: #{ value: "Z", choices: ["Z", "U", "Z90", "ROD", "SPHERE"], doc: "shape of the hook particle" },
+        count: #{ value: 120, min: 1, max: 100000, doc: "particles poured" },
+        layers: #{ value: 2, min: 1, max: 100, doc: "pours the count is split into" },
+        seed: #{ value: 1, min: 0, max: 2000000, doc: "seed of the pours" },
+        wire: #{ value: 200.0, min: 0.001, max: 1e6, doc: "the wire's stiffness [N/m]" },
+        settle: #{ value: 0.1, min: 0.0, max: 10.0, doc: "time the hook settles into the bed [s]" },
+        lift: #{ value: 30.0, min: 1.0, max: 500.0, doc: "how far the hook is pulled up [mm]" },
+        speed: #{ value: 600.0, min: 0.001, max: 1000.0, doc: "crosshead speed [mm/min]" },
+        rig: #{ value: "small", choices: ["small", "full"], doc: "rig size" },
+        trials: #{ value: 1, min: 1, max: 100, doc: "runs, seeds seed, seed + 1, ... (one recording each)" },
+    }
+}
+
+import "column" as column;
+
+plan(1.5);
+let p = PARAMS;
+p.touch_load = 0.0;
+let fill = column::pour(p);
+stage("place the hook");
+let hook = place_hook(PARAMS.hook, PARAMS.wire);
+log(`hook laid at ${fixed(hook.z_mm, 2)} mm on a bed ${fixed(hook.bed_top_mm, 2)} mm high`);
+wait(PARAMS.settle);
+snapshot();
+command("instron", "FIXT HOOK");
+command("instron", "LCEL:BAL");
+command("instron", "EXT:ZERO");
+stage("pull");
+mark("test_start", #{ test: "pull" });
+command("instron", "TEST:END:CLE");
+command("instron", `TEST:END:EXT ${PARAMS.lift}`);
+command("instron", `CROS:SPE ${PARAMS.speed}`);
+command("instron", "FRAM:UNL");
+command("instron", "TEST:STAR");
+query("instron", "*OPC?");
+let reason = query("instron", "TEST:REAS?");
+let reached = query_num("instron", "MEAS:EXT?");
+let peak = query_num("instron", "MEAS:PEAK?");
+let lifted = count_above(hook.bed_top_mm + 2.0);
+mark("test_end", #{
+    test: "pull", instrument: "instron", criterion: "extension",
+    target: PARAMS.lift, reached: reached, reason: reason, peak_n: peak, lifted: lifted,
+});
+snapshot();
+if reason != "END:EXTENSION" {
+    throw `the pull ended with ${reason} at ${reached} mm instead of ${PARAMS.lift} mm`;
+}
+log(`pulled ${fixed(reached, 3)} mm; peak ${fixed(peak, 5)} N; ${lifted} particles lifted above the bed (the hook included)`);

@@ -1,0 +1,70 @@
+// Vibration to failure (SPEC section 2): build a column, keep it clamped between the
+// platens (its end caps) at its pre-strain, and shake it horizontally on the VG-100 at
+// `frequency`; the peak acceleration Gamma starts at `start` and rises by `step` every
+// `interval` until the top of the column loses contact with the upper cap. The failure
+// Gamma is the level held when contact was lost.
+//
+// The lab steps every 10 s; a step every `interval` = 10 s / time_scale keeps a run
+// affordable (the default 0.5 s is 10 cycles per level at 20 Hz) and is recorded as a
+// time-compressed protocol.
+
+import "column" as column;
+
+fn params() {
+    #{
+        shape: #{ value: "Z", choices: ["Z", "U", "Z90", "ROD", "SPHERE"], doc: "particle shape" },
+        count: #{ value: 190, min: 1, max: 100000, doc: "particles poured" },
+        layers: #{ value: 4, min: 1, max: 100, doc: "pours the count is split into" },
+        seed: #{ value: 1, min: 0, max: 2000000, doc: "seed of the pours" },
+        eps0: #{ value: 0.03, min: 0.0, max: 0.3, doc: "pre-strain (fraction of the initial height)" },
+        speed: #{ value: 600.0, min: 0.001, max: 1000.0, doc: "crosshead speed while pre-straining [mm/min]" },
+        touch_load: #{ value: 0.002, min: 0.0, max: 100.0, doc: "load that marks first contact with the packing [N]" },
+        mould_speed: #{ value: 50.0, min: 0.01, max: 100.0, doc: "speed of the mould halves when opening [mm/s]" },
+        stand: #{ value: 0.05, min: 0.0, max: 10.0, doc: "time the column stands free before shaking [s]" },
+        frequency: #{ value: 20.0, min: 5.0, max: 2000.0, doc: "shaking frequency [Hz]" },
+        start: #{ value: 0.5, min: 0.001, max: 100.0, doc: "first level Gamma [g]" },
+        step: #{ value: 0.1, min: 0.0, max: 10.0, doc: "level step dGamma [g]" },
+        maximum: #{ value: 6.0, min: 0.001, max: 100.0, doc: "highest level [g]: the test ends there without failure" },
+        time_scale: #{ value: 20.0, min: 1.0, max: 1e4, doc: "the lab's 10 s interval over the interval used" },
+        ramp: #{ value: 2.0, min: 0.5, max: 1000.0, doc: "cycles of each level change's ramp" },
+        debounce: #{ value: 0.01, min: 0.001, max: 60.0, doc: "how long the top must be free to count as lost contact [s]" },
+        rig: #{ value: "small", choices: ["small", "full"], doc: "rig size" },
+        trials: #{ value: 1, min: 1, max: 100, doc: "runs, seeds seed, seed + 1, ... (one recording each)" },
+    }
+}
+
+let interval = 10.0 / PARAMS.time_scale;
+let levels = ((PARAMS.maximum - PARAMS.start) / PARAMS.step).floor() + 1.0;
+plan(1.0 + levels * interval);
+let col = column::build(PARAMS);
+stage("vibration");
+mark("test_start", #{ test: "vibration" });
+command("shaker", `SOUR:FREQ ${PARAMS.frequency}`);
+command("shaker", `SOUR:LEV ${PARAMS.start}`);
+command("shaker", `CONT:RAMP ${PARAMS.ramp}`);
+command("shaker", `SCHED:STEP ${PARAMS.step}`);
+command("shaker", `SCHED:INT ${interval}`);
+command("shaker", `SCHED:MAX ${PARAMS.maximum}`);
+command("shaker", "SCHED:STAT ON");
+command("shaker", `SCHED:END:DEB ${PARAMS.debounce}`);
+command("shaker", "SCHED:END:CONT ON");
+mark("schedule", #{
+    frequency_hz: PARAMS.frequency, start_g: PARAMS.start, step_g: PARAMS.step,
+    interval_s: interval, nominal_interval_s: 10.0,
+});
+command("shaker", "INIT");
+query("shaker", "*OPC?");
+let reason = query("shaker", "ABOR:REAS?");
+let failure = query_num("shaker", "MEAS:FAIL?");
+mark("test_end", #{
+    test: "vibration", instrument: "shaker", criterion: "contact",
+    target: 0.0, reason: reason, failure_g: failure,
+});
+snapshot();
+if reason == "CONTACT" {
+    log(`failure at Gamma = ${fixed(failure, 2)} g`);
+} else if reason == "MAXIMUM" {
+    warn(`no failure up to Gamma = ${PARAMS.maximum} g`);
+} else {
+    throw `the shaker stopped with ${reason} before the column failed`;
+}

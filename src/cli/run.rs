@@ -1,0 +1,225 @@
+//! `granlab run [PROCEDURE] [--set key=value ...] [-o FILE]`: runs a procedure against the
+//! twins in simulation time and records it. With no arguments: the uniaxial compression of
+//! a Z column on the small rig (a few minutes on two cores), recorded under `recordings/`.
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+use clap::Args;
+
+use crate::lab::setup::InstrumentFiles;
+use crate::procedure::params::{self, Value};
+use crate::procedure::{self, runner, Procedure, RunOptions};
+
+use super::Failure;
+
+/// Arguments of `granlab run`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// A shipped procedure (compression, column, bending, vibration, pull) or a .rhai file.
+    #[arg(default_value = runner::DEFAULT)]
+    pub procedure: String,
+    /// Sets a parameter: `--set eps0=0.05` (repeatable; `--list` shows them).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// The recording to write (default: recordings/<procedure>-seed<seed>-<UTC time>.mcap).
+    /// With trials > 1, `-trial<k>` is added before the extension.
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// DEM worker threads.
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
+    /// DEM snapshots per second of simulation time (0: only those the procedure takes).
+    #[arg(long, default_value_t = 10.0)]
+    pub snapshot_rate: f64,
+    /// Engine statistics per second of simulation time (0: none).
+    #[arg(long, default_value_t = 100.0)]
+    pub stats_rate: f64,
+    /// Replaces a built-in instrument definition (repeatable).
+    #[arg(long = "instrument", value_name = "FILE")]
+    pub instruments: Vec<PathBuf>,
+    /// No progress bar and no log on stderr.
+    #[arg(short, long)]
+    pub quiet: bool,
+    /// Lists the shipped procedures and the parameters of this one, and exits.
+    #[arg(long)]
+    pub list: bool,
+}
+
+/// `YYYYmmdd-HHMMSS` of the current UTC time.
+fn utc_stamp() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let (days, rem) = (secs / 86_400, secs % 86_400);
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let z = days as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}{m:02}{d:02}-{:02}{:02}{:02}",
+        rem / 3600,
+        rem / 60 % 60,
+        rem % 60
+    )
+}
+
+fn list(p: &Procedure, specs: &[params::ParamSpec]) {
+    println!("shipped procedures:");
+    for (name, file, _) in runner::BUILTIN {
+        println!("  {name:<12} {file}");
+    }
+    println!();
+    println!("parameters of {} ({}):", p.name, p.file);
+    for s in specs {
+        println!(
+            "  {:<12} default {:<8} {}{}",
+            s.name,
+            s.default.to_string(),
+            s.allowed(),
+            if s.doc.is_empty() {
+                String::new()
+            } else {
+                format!(": {}", s.doc)
+            }
+        );
+    }
+}
+
+/// Adds `-trial<k>` before the extension.
+fn trial_path(path: &std::path::Path, k: i64) -> PathBuf {
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let ext = path
+        .extension()
+        .map(|e| format!(".{}", e.to_string_lossy()))
+        .unwrap_or_default();
+    path.with_file_name(format!("{stem}-trial{k}{ext}"))
+}
+
+/// Stops the run on Ctrl-C (the recording is finished).
+fn stop_on_ctrl_c() -> Arc<AtomicBool> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    std::thread::spawn(move || {
+        let Ok(rt) = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+        else {
+            return;
+        };
+        rt.block_on(async {
+            if tokio::signal::ctrl_c().await.is_ok() {
+                flag.store(true, Ordering::Relaxed);
+            }
+        });
+    });
+    stop
+}
+
+/// Runs `granlab run`.
+pub fn run(args: &RunArgs) -> Result<(), Failure> {
+    let input = |e: procedure::ProcedureError| Failure::Input(e.to_string());
+    let p = Procedure::load(&args.procedure).map_err(input)?;
+    let compiled = procedure::compile(&p).map_err(input)?;
+    if args.list {
+        list(&p, &compiled.params);
+        return Ok(());
+    }
+    let values = params::resolve(&compiled.params, &p.name, &args.set).map_err(Failure::Input)?;
+    if !(args.snapshot_rate >= 0.0 && args.stats_rate >= 0.0) {
+        return Err(Failure::Input(
+            "--snapshot-rate and --stats-rate must be >= 0".into(),
+        ));
+    }
+    if args.threads == 0 {
+        return Err(Failure::Input("--threads must be at least 1".into()));
+    }
+    let instruments =
+        InstrumentFiles::read(&args.instruments).map_err(|e| Failure::Input(e.to_string()))?;
+    let trials = match values.get("trials") {
+        Some(Value::Int(n)) => *n,
+        _ => 1,
+    };
+    let seed = match values.get("seed") {
+        Some(Value::Int(s)) => Some(*s),
+        _ => None,
+    };
+    let output = args.output.clone().unwrap_or_else(|| {
+        let seed = seed.map(|s| format!("-seed{s}")).unwrap_or_default();
+        PathBuf::from("recordings").join(format!("{}{seed}-{}.mcap", p.name, utc_stamp()))
+    });
+    let stop = stop_on_ctrl_c();
+    let mut failed = None;
+    for k in 0..trials {
+        let mut values = values.clone();
+        if let (Some(s), true) = (seed, trials > 1) {
+            values.insert("seed".into(), Value::Int(s + k));
+        }
+        let path = if trials > 1 {
+            trial_path(&output, k + 1)
+        } else {
+            output.clone()
+        };
+        let mut options = RunOptions::new(&path);
+        options.threads = args.threads;
+        options.snapshot_rate = args.snapshot_rate;
+        options.stats_rate = args.stats_rate;
+        options.progress = !args.quiet;
+        options.echo = !args.quiet;
+        options.instruments = instruments.clone();
+        options.stop = stop.clone();
+        if trials > 1 && !args.quiet {
+            eprintln!("trial {} of {trials}", k + 1);
+        }
+        let outcome = procedure::run(&p, &compiled, &values, &options).map_err(|e| {
+            if e.is_input() {
+                Failure::Input(e.to_string())
+            } else {
+                Failure::Run(e.to_string())
+            }
+        })?;
+        let rtf = if outcome.wall_s > 0.0 {
+            outcome.sim_time / outcome.wall_s
+        } else {
+            0.0
+        };
+        println!(
+            "procedure={} recording={} sim_s={:.4} wall_s={:.1} rtf={:.4} messages={}{}",
+            p.name,
+            path.display(),
+            outcome.sim_time,
+            outcome.wall_s,
+            rtf,
+            outcome.recording.total_messages,
+            if outcome.error.is_some() {
+                " result=error"
+            } else {
+                " result=ok"
+            }
+        );
+        if let Some(e) = outcome.error {
+            failed = Some(format!(
+                "{e}\n(the recording {} holds everything up to here)",
+                path.display()
+            ));
+            break;
+        }
+        if stop.load(Ordering::Relaxed) {
+            break;
+        }
+    }
+    match failed {
+        Some(e) => Err(Failure::Run(e)),
+        None => Ok(()),
+    }
+}

@@ -1,0 +1,355 @@
+//! The functions a procedure script calls (registered on its Rhai engine). The module docs
+//! of [`crate::procedure`] list them for script writers.
+
+use std::cell::RefCell;
+use std::rc::Rc;
+
+use rhai::{Dynamic, Engine, EvalAltResult, FnPtr, Map, NativeCallContext, Position};
+
+use crate::dem::TemplateId;
+use crate::math::Real;
+use crate::record::LogLevel;
+
+use super::hands;
+use super::session::{Halt, Session};
+
+type Shared = Rc<RefCell<Session>>;
+type Res<T> = Result<T, Box<EvalAltResult>>;
+
+fn fail<T>(message: impl Into<String>) -> Res<T> {
+    Err(Box::new(EvalAltResult::ErrorRuntime(
+        Dynamic::from(message.into()),
+        Position::NONE,
+    )))
+}
+
+/// A halt of the simulation, as the script sees it: the run ends there. The runner reads
+/// the reason back from [`Session::halt`].
+fn halted<T>(session: &mut Session, halt: Halt) -> Res<T> {
+    let message = match &halt {
+        Halt::BlowUp(e) => format!("the simulation stopped: {e}"),
+        Halt::Stopped => "stopped by the user".to_string(),
+    };
+    session.halt = Some(halt);
+    Err(Box::new(EvalAltResult::ErrorTerminated(
+        Dynamic::from(message),
+        Position::NONE,
+    )))
+}
+
+/// Where the call is, for the log: (file, line).
+fn location(ctx: &NativeCallContext) -> (String, u32) {
+    let file = ctx.call_source().unwrap_or("").to_string();
+    let line = ctx.call_position().line().unwrap_or(0) as u32;
+    (file, line)
+}
+
+/// Sends a line and waits for its answer; `Ok(reply)`.
+fn exchange(s: &Shared, instrument: &str, line: &str) -> Res<Option<String>> {
+    let mut session = s.borrow_mut();
+    let id = match session.instrument(instrument) {
+        Ok(id) => id,
+        Err(e) => return fail(e),
+    };
+    match session.exchange(id, line) {
+        Ok(Some(reply)) => Ok(reply),
+        Ok(None) => {
+            let timeout = session.timeout;
+            fail(format!(
+                "{instrument} did not answer `{line}` within {timeout} s of simulation time (set_timeout raises the limit)"
+            ))
+        }
+        Err(h) => halted(&mut session, h),
+    }
+}
+
+/// Reads the error queue of `instrument` until `0,"No error"`; the entries read.
+fn drain_errors(s: &Shared, instrument: &str) -> Res<Vec<String>> {
+    let mut errors = Vec::new();
+    for _ in 0..64 {
+        let reply = exchange(s, instrument, "SYST:ERR?")?.unwrap_or_default();
+        if reply.starts_with("0,") || reply.is_empty() {
+            break;
+        }
+        errors.push(reply);
+    }
+    Ok(errors)
+}
+
+fn to_json(name: &str, key: &str, v: &Dynamic) -> Res<serde_json::Value> {
+    if let Some(x) = v.clone().try_cast::<i64>() {
+        Ok(serde_json::Value::from(x))
+    } else if let Some(x) = v.clone().try_cast::<f64>() {
+        Ok(serde_json::Number::from_f64(x)
+            .map(serde_json::Value::Number)
+            .unwrap_or(serde_json::Value::Null))
+    } else if let Some(x) = v.clone().try_cast::<bool>() {
+        Ok(serde_json::Value::Bool(x))
+    } else if v.is_string() {
+        Ok(serde_json::Value::String(v.to_string()))
+    } else {
+        fail(format!(
+            "mark `{name}`: `{key}` must be a number, text or bool, not {}",
+            v.type_name()
+        ))
+    }
+}
+
+/// Registers every script function on `engine`, acting on `session`; `shapes` are the
+/// rig's pourable shapes by keyword (for `place_hook`).
+pub(crate) fn register(engine: &mut Engine, session: &Shared, shapes: Vec<(String, TemplateId)>) {
+    let s = session.clone();
+    engine.register_fn("send", move |instrument: &str, line: &str| -> Res<()> {
+        exchange(&s, instrument, line).map(|_| ())
+    });
+    let s = session.clone();
+    engine.register_fn(
+        "query",
+        move |instrument: &str, line: &str| -> Res<String> {
+            match exchange(&s, instrument, line)? {
+                Some(reply) => Ok(reply),
+                None => fail(format!(
+                    "`{line}` has no query, so {instrument} sent no reply (use send)"
+                )),
+            }
+        },
+    );
+    let s = session.clone();
+    engine.register_fn(
+        "query_num",
+        move |instrument: &str, line: &str| -> Res<f64> {
+            let reply = exchange(&s, instrument, line)?.unwrap_or_default();
+            match reply.trim().parse::<f64>() {
+                Ok(x) => Ok(x),
+                Err(_) => fail(format!(
+                    "{instrument} answered `{line}` with `{reply}`, not a number"
+                )),
+            }
+        },
+    );
+    let s = session.clone();
+    engine.register_fn("command", move |instrument: &str, line: &str| -> Res<()> {
+        exchange(&s, instrument, line)?;
+        let errors = drain_errors(&s, instrument)?;
+        if errors.is_empty() {
+            Ok(())
+        } else {
+            fail(format!(
+                "{instrument} refused `{line}`: {}",
+                errors.join("; ")
+            ))
+        }
+    });
+    let s = session.clone();
+    engine.register_fn("check", move |instrument: &str| -> Res<()> {
+        let errors = drain_errors(&s, instrument)?;
+        if errors.is_empty() {
+            Ok(())
+        } else {
+            fail(format!("{instrument} reported: {}", errors.join("; ")))
+        }
+    });
+    engine.register_fn("fixed", |x: f64, digits: i64| -> String {
+        format!("{x:.*}", digits.clamp(0, 17) as usize)
+    });
+    let s = session.clone();
+    engine.register_fn("now", move || -> f64 { s.borrow().bench.time() });
+    let s = session.clone();
+    engine.register_fn("wait", move |seconds: f64| -> Res<()> {
+        if !(seconds >= 0.0 && seconds.is_finite()) {
+            return fail(format!(
+                "wait({seconds}): the time must be a number of seconds >= 0"
+            ));
+        }
+        let mut session = s.borrow_mut();
+        let t = session.bench.time() + seconds;
+        match session.run_until(t) {
+            Ok(()) => Ok(()),
+            Err(h) => halted(&mut session, h),
+        }
+    });
+    for with_every in [false, true] {
+        let s = session.clone();
+        let wait_until = move |ctx: NativeCallContext,
+                               condition: FnPtr,
+                               timeout: f64,
+                               every: f64|
+              -> Res<bool> {
+            if !(timeout >= 0.0 && timeout.is_finite()) {
+                return fail(format!(
+                    "wait_until: the timeout must be a number of seconds >= 0, not {timeout}"
+                ));
+            }
+            if !(every >= 0.0 && every.is_finite()) {
+                return fail(format!(
+                    "wait_until: the polling interval must be a number of seconds >= 0, not {every}"
+                ));
+            }
+            let deadline = s.borrow().bench.time() + timeout;
+            loop {
+                // The condition may itself query the instruments: no borrow is held here.
+                let met = condition.call_within_context::<bool>(&ctx, ())?;
+                if met {
+                    return Ok(true);
+                }
+                let mut session = s.borrow_mut();
+                let now = session.bench.time();
+                if now >= deadline {
+                    return Ok(false);
+                }
+                let next = (now + every).min(deadline);
+                let stepped = if every > 0.0 {
+                    session.run_until(next)
+                } else {
+                    session.tick().map(|_| ())
+                };
+                if let Err(h) = stepped {
+                    return halted(&mut session, h);
+                }
+            }
+        };
+        if with_every {
+            engine.register_fn("wait_until", wait_until);
+        } else {
+            engine.register_fn(
+                "wait_until",
+                move |ctx: NativeCallContext, condition: FnPtr, timeout: f64| -> Res<bool> {
+                    wait_until(ctx, condition, timeout, 0.0)
+                },
+            );
+        }
+    }
+    let s = session.clone();
+    engine.register_fn("telemetry", move |instrument: &str| -> Res<Dynamic> {
+        let session = s.borrow();
+        let id = match session.instrument(instrument) {
+            Ok(id) => id,
+            Err(e) => return fail(e),
+        };
+        let Some((seq, time, values)) = &session.observer.latest[id.0] else {
+            return Ok(Dynamic::UNIT);
+        };
+        let mut map = Map::new();
+        map.insert("seq".into(), Dynamic::from_int(*seq as i64));
+        map.insert("time".into(), Dynamic::from_float(*time));
+        let channels = &session
+            .bench
+            .device(id)
+            .twin()
+            .definition()
+            .telemetry
+            .channels;
+        for (c, v) in channels.iter().zip(values) {
+            if c.name != "time" {
+                map.insert(c.name.as_str().into(), Dynamic::from_float(*v));
+            }
+        }
+        Ok(Dynamic::from_map(map))
+    });
+    for (name, level) in [
+        ("log", LogLevel::Info),
+        ("warn", LogLevel::Warning),
+        ("log_debug", LogLevel::Debug),
+    ] {
+        let s = session.clone();
+        engine.register_fn(name, move |ctx: NativeCallContext, message: Dynamic| {
+            let (file, line) = location(&ctx);
+            s.borrow_mut().log(level, &message.to_string(), &file, line);
+        });
+    }
+    let s = session.clone();
+    engine.register_fn("stage", move |ctx: NativeCallContext, name: &str| {
+        let (file, line) = location(&ctx);
+        let mut session = s.borrow_mut();
+        let t = session.bench.time();
+        session.progress.set_stage(name, t);
+        session.log(LogLevel::Info, &format!("stage: {name}"), &file, line);
+    });
+    let s = session.clone();
+    engine.register_fn("plan", move |seconds: f64| -> Res<()> {
+        if !(seconds > 0.0 && seconds.is_finite()) {
+            return fail(format!("plan({seconds}): the planned time must be > 0 s"));
+        }
+        s.borrow_mut().progress.planned = seconds;
+        Ok(())
+    });
+    let s = session.clone();
+    engine.register_fn("set_timeout", move |seconds: f64| -> Res<()> {
+        if !(seconds > 0.0 && seconds.is_finite()) {
+            return fail(format!("set_timeout({seconds}): the timeout must be > 0 s"));
+        }
+        s.borrow_mut().timeout = seconds;
+        Ok(())
+    });
+    let s = session.clone();
+    engine.register_fn("mark", move |name: &str, values: Map| -> Res<()> {
+        let mut json = serde_json::Map::new();
+        for (k, v) in &values {
+            json.insert(k.to_string(), to_json(name, k, v)?);
+        }
+        let session = s.borrow();
+        if let Some(r) = &session.observer.recorder {
+            r.mark(session.bench.time(), name, &json);
+        }
+        Ok(())
+    });
+    let s = session.clone();
+    engine.register_fn("snapshot", move || {
+        s.borrow_mut().write_snapshot();
+    });
+    let s = session.clone();
+    engine.register_fn("turn_onto_supports", move || -> Res<Map> {
+        let mut session = s.borrow_mut();
+        let turned = match hands::turn_onto_supports(&mut session.bench.world) {
+            Ok(t) => t,
+            Err(e) => return fail(format!("turn_onto_supports: {e}")),
+        };
+        let mut map = Map::new();
+        map.insert("length_mm".into(), Dynamic::from_float(turned.length * 1e3));
+        map.insert("top_mm".into(), Dynamic::from_float(turned.top * 1e3));
+        map.insert("axis_mm".into(), Dynamic::from_float(turned.axis * 1e3));
+        Ok(map)
+    });
+    let s = session.clone();
+    engine.register_fn(
+        "place_hook",
+        move |shape: &str, stiffness: f64| -> Res<Map> {
+            let Some((_, template)) = shapes.iter().find(|(k, _)| k.eq_ignore_ascii_case(shape))
+            else {
+                let names: Vec<&str> = shapes.iter().map(|(k, _)| k.as_str()).collect();
+                return fail(format!(
+                    "place_hook: no shape `{shape}`; the shapes are {}",
+                    names.join(", ")
+                ));
+            };
+            if !(stiffness > 0.0 && stiffness.is_finite()) {
+                return fail(format!(
+                    "place_hook: the wire's stiffness must be > 0 N/m, not {stiffness}"
+                ));
+            }
+            let mut session = s.borrow_mut();
+            let world = &mut session.bench.world;
+            let material = world.materials.find("grain").unwrap_or_default();
+            let within = world
+                .walls
+                .find("mould+x")
+                .and_then(|id| match world.walls.get(id).shape {
+                    crate::dem::WallShape::HalfCylinder { radius, .. } => Some(radius),
+                    _ => None,
+                })
+                .unwrap_or(Real::INFINITY);
+            let hook = match hands::place_hook(world, *template, material, stiffness, within) {
+                Ok(h) => h,
+                Err(e) => return fail(format!("place_hook: {e}")),
+            };
+            let mut map = Map::new();
+            map.insert("z_mm".into(), Dynamic::from_float(hook.z * 1e3));
+            map.insert("bed_top_mm".into(), Dynamic::from_float(hook.bed_top * 1e3));
+            Ok(map)
+        },
+    );
+    let s = session.clone();
+    engine.register_fn("count_above", move |z_mm: f64| -> i64 {
+        hands::count_above(&s.borrow().bench.world, z_mm * 1e-3) as i64
+    });
+}

@@ -1,0 +1,75 @@
+//! Procedures: lab sessions written as scripts, run against the twins in simulation time.
+//!
+//! A procedure is a [Rhai](https://rhai.rs) script. It talks to the instruments the way an
+//! external client does, with SCPI lines (see `instruments/README.md` for every command),
+//! and the lab runs it on a [`Bench`](crate::lab::bench::Bench) whose clock only moves
+//! while the script waits for something. Every run is recorded ([`crate::record`]).
+//!
+//! # The sandbox
+//!
+//! Scripts get Rhai's standard library (arithmetic, strings, arrays, maps, closures) and
+//! the functions below, nothing else: no files, no network, no processes, no `eval`.
+//! `import "column" as column;` loads a module of the shipped library
+//! (`procedures/lib/`), never a file. Strings, arrays, maps and call depth are bounded.
+//! Ctrl-C stops a script even in a loop that never waits.
+//!
+//! # Functions
+//!
+//! Instruments are named `instron`, `shaker` and `clamshell`. Times are seconds of
+//! simulation time.
+//!
+//! | Function | What it does |
+//! |---|---|
+//! | `send(inst, line)` | sends a line and waits until the instrument has taken it up (a line held by `*OPC?` or `*WAI` waits for the operation) |
+//! | `query(inst, line) -> string` | sends a line with a query and returns the reply |
+//! | `query_num(inst, line) -> float` | the same, the reply read as a number |
+//! | `command(inst, line)` | `send`, then reads `SYST:ERR?`: an error the line caused ends the script with the instrument's message |
+//! | `check(inst)` | reads the error queue; any entry ends the script |
+//! | `wait(t)` | lets `t` seconds pass |
+//! | `wait_until(\|\| cond, timeout[, every]) -> bool` | evaluates `cond` after every control tick (or every `every` seconds) until it is true (returns `true`) or `timeout` has passed (`false`) |
+//! | `telemetry(inst) -> map` | the latest telemetry sample: `seq`, `time` and one entry per channel, in the definition's units; `()` before the first |
+//! | `now() -> float` | simulation time |
+//! | `fixed(x, n) -> string` | `x` with `n` decimals, for messages |
+//! | `log(x)`, `warn(x)`, `log_debug(x)`, `print(x)`, `debug(x)` | the procedure's log (`/log`, with file and line) |
+//! | `stage(name)` | names the stage the run is in (log and progress bar) |
+//! | `plan(t)` | the simulation time the run is expected to take (for the progress bar's ETA) |
+//! | `mark(name, #{...})` | a procedure mark on `/procedure/mark`: what the validator and the analyses read (e.g. `prestrain`, `test_end`) |
+//! | `snapshot()` | a DEM snapshot now (besides the periodic ones) |
+//! | `set_timeout(t)` | longest a `send`/`query` waits for its answer (default 3600 s) |
+//! | `turn_onto_supports() -> map` | by hand: turns the column onto the bending supports ([`hands::turn_onto_supports`]); `length_mm`, `top_mm`, `axis_mm` |
+//! | `place_hook(shape, k) -> map` | by hand: lays a hook particle on the bed, on a wire of stiffness `k` [N/m] to the crosshead ([`hands::place_hook`]); `z_mm`, `bed_top_mm` |
+//! | `count_above(z_mm) -> int` | bodies whose centre is above `z_mm` |
+//!
+//! `throw "message"` ends the script with an error. Every error names its file, line and
+//! column, and the calls it went through; the recording keeps everything up to it, and the
+//! error itself is the last entry of `/log` (level fatal).
+//!
+//! # Parameters
+//!
+//! A procedure declares its parameters in `fn params()` ([`params`]); the runner reads
+//! them without running the script, applies `--set key=value` overrides, checks them, and
+//! hands the values to the script as the constant map `PARAMS`. A parameter named `rig`
+//! (`small` or `full`) chooses the rig ([`crate::lab::rig::RigParams`]); one named
+//! `time_scale` is recorded in the `procedure` metadata for the validator. Everything
+//! needed to run it again is recorded: the script and the library as attachments
+//! (`procedure/<name>.rhai`, `procedure/lib/<module>.rhai`), the values as the `params`
+//! metadata record, the instrument files and the version (`run`).
+//!
+//! ```no_run
+//! use granlab::procedure::{self, Procedure, RunOptions};
+//!
+//! let p = Procedure::load("compression").unwrap();
+//! let compiled = procedure::compile(&p).unwrap();
+//! let values = procedure::params::resolve(&compiled.params, &p.name, &["eps0=0.05".into()]).unwrap();
+//! let outcome = procedure::run(&p, &compiled, &values, &RunOptions::new("run.mcap")).unwrap();
+//! assert!(outcome.error.is_none());
+//! ```
+
+mod api;
+pub mod hands;
+pub mod params;
+pub mod rerun;
+pub mod runner;
+mod session;
+
+pub use runner::{compile, run, Compiled, Procedure, ProcedureError, RunOptions, RunOutcome};

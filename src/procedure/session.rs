@@ -1,0 +1,399 @@
+//! A procedure's session: the bench, its recording and the bookkeeping the script's
+//! functions share (latest samples, DEM statistics and snapshots on their own rates, the
+//! progress display).
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Instant;
+
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+use crate::dem::{WallShape, World};
+use crate::lab::bench::{Bench, BenchObserver, Completion, InstrumentId, RequestId};
+use crate::math::Real;
+use crate::record::{LogLevel, ParticleSnapshot, Recorder, StatsRecord, WallSnapshot};
+use crate::twin::TwinEvent;
+
+/// The bench's observer during a procedure: forwards everything to the recording and keeps
+/// each instrument's latest sample for `telemetry()`.
+pub(crate) struct Observer {
+    pub(crate) recorder: Option<Recorder>,
+    /// Latest sample per instrument: (seq, time, values).
+    pub(crate) latest: Vec<Option<(u64, Real, Vec<Real>)>>,
+}
+
+impl BenchObserver for Observer {
+    fn sample(&mut self, instrument: InstrumentId, seq: u64, time: Real, values: &[Real]) {
+        if let Some(r) = &mut self.recorder {
+            BenchObserver::sample(r, instrument, seq, time, values);
+        }
+        self.latest[instrument.0] = Some((seq, time, values.to_vec()));
+    }
+
+    fn event(&mut self, instrument: InstrumentId, event: &TwinEvent) {
+        if let Some(r) = &mut self.recorder {
+            BenchObserver::event(r, instrument, event);
+        }
+    }
+
+    fn rate(&mut self, instrument: InstrumentId, time: Real, rate: Real) {
+        if let Some(r) = &mut self.recorder {
+            BenchObserver::rate(r, instrument, time, rate);
+        }
+    }
+
+    fn exchange(
+        &mut self,
+        instrument: InstrumentId,
+        request: RequestId,
+        line: &str,
+        received: Real,
+        answered: Real,
+        reply: Option<&str>,
+    ) {
+        if let Some(r) = &mut self.recorder {
+            BenchObserver::exchange(r, instrument, request, line, received, answered, reply);
+        }
+    }
+}
+
+/// Why the session stopped stepping.
+#[derive(Debug)]
+pub(crate) enum Halt {
+    /// The DEM blew up.
+    BlowUp(String),
+    /// Ctrl-C (the stop flag).
+    Stopped,
+}
+
+/// The progress display: a bar on a terminal, nothing otherwise.
+pub(crate) struct Progress {
+    bar: ProgressBar,
+    started: Instant,
+    last_draw: Instant,
+    /// Planned simulation time of the whole run [s] (0: unknown).
+    pub(crate) planned: Real,
+    stage: String,
+}
+
+impl Progress {
+    pub(crate) fn new(visible: bool) -> Progress {
+        let bar = if visible {
+            ProgressBar::with_draw_target(Some(1000), ProgressDrawTarget::stderr())
+        } else {
+            ProgressBar::hidden()
+        };
+        bar.set_style(
+            ProgressStyle::with_template("{bar:30.cyan/blue} {msg}")
+                .expect("a valid template")
+                .progress_chars("=> "),
+        );
+        Progress {
+            bar,
+            started: Instant::now(),
+            last_draw: Instant::now(),
+            planned: 0.0,
+            stage: String::new(),
+        }
+    }
+
+    /// Redraws at most ten times a second: simulated time (of the plan), real-time factor,
+    /// ETA and the stage.
+    fn update(&mut self, t: Real, force: bool) {
+        if self.bar.is_hidden() || (!force && self.last_draw.elapsed().as_millis() < 100) {
+            return;
+        }
+        self.last_draw = Instant::now();
+        let wall = self.started.elapsed().as_secs_f64();
+        let rtf = if wall > 0.0 { t / wall } else { 0.0 };
+        let mut msg = format!("t = {t:.3} s");
+        if self.planned > 0.0 {
+            msg.push_str(&format!(" of {:.3} s", self.planned));
+            self.bar
+                .set_position((1000.0 * (t / self.planned).clamp(0.0, 1.0)) as u64);
+        }
+        msg.push_str(&format!("  RTF {rtf:.4}"));
+        if self.planned > t && rtf > 0.0 {
+            let eta = (self.planned - t) / rtf;
+            msg.push_str(&format!("  ETA {}", clock(eta)));
+        }
+        if !self.stage.is_empty() {
+            msg.push_str(&format!("  {}", self.stage));
+        }
+        self.bar.set_message(msg);
+    }
+
+    pub(crate) fn set_stage(&mut self, stage: &str, t: Real) {
+        self.stage = stage.to_string();
+        self.update(t, true);
+    }
+
+    /// Prints a line above the bar (or to stderr without one).
+    pub(crate) fn println(&self, line: &str) {
+        if self.bar.is_hidden() {
+            eprintln!("{line}");
+        } else {
+            self.bar.println(line);
+        }
+    }
+
+    pub(crate) fn finish(&self) {
+        self.bar.finish_and_clear();
+    }
+}
+
+/// `h:mm:ss` or `m:ss`.
+fn clock(seconds: Real) -> String {
+    let s = seconds.max(0.0).round() as u64;
+    if s >= 3600 {
+        format!("{}:{:02}:{:02}", s / 3600, s / 60 % 60, s % 60)
+    } else {
+        format!("{}:{:02}", s / 60, s % 60)
+    }
+}
+
+/// What the script's functions act on.
+pub(crate) struct Session {
+    pub(crate) bench: Bench,
+    pub(crate) observer: Observer,
+    /// Period of `/dem/stats` [s] (0: off).
+    pub(crate) stats_every: Real,
+    next_stats: Real,
+    /// Period of DEM snapshots [s] (0: only those the script asks for).
+    pub(crate) snapshot_every: Real,
+    next_snapshot: Real,
+    pub(crate) progress: Progress,
+    pub(crate) stop: Arc<AtomicBool>,
+    /// Longest a `send`/`query` may wait for its answer [s of simulation time].
+    pub(crate) timeout: Real,
+    /// Echo the log on stderr.
+    pub(crate) echo: bool,
+    /// The log so far: (time, level, message).
+    pub(crate) log: Vec<(Real, LogLevel, String)>,
+    /// Why stepping stopped, once it has (the script then ends with an error).
+    pub(crate) halt: Option<Halt>,
+    next_request: u64,
+}
+
+impl Session {
+    pub(crate) fn new(
+        bench: Bench,
+        recorder: Option<Recorder>,
+        stats_rate: Real,
+        snapshot_rate: Real,
+        progress: Progress,
+        stop: Arc<AtomicBool>,
+        echo: bool,
+    ) -> Session {
+        let n = bench.names().len();
+        let now = bench.time();
+        let period = |rate: Real| if rate > 0.0 { 1.0 / rate } else { 0.0 };
+        Session {
+            bench,
+            observer: Observer {
+                recorder,
+                latest: vec![None; n],
+            },
+            stats_every: period(stats_rate),
+            next_stats: now,
+            snapshot_every: period(snapshot_rate),
+            next_snapshot: now,
+            progress,
+            stop,
+            timeout: 3600.0,
+            echo,
+            log: Vec::new(),
+            halt: None,
+            next_request: 1,
+        }
+    }
+
+    /// The instrument called `name`, or an error that lists the bench's instruments.
+    pub(crate) fn instrument(&self, name: &str) -> Result<InstrumentId, String> {
+        self.bench.find(name).ok_or_else(|| {
+            format!(
+                "no instrument `{name}`; the bench has: {}",
+                self.bench.names().join(", ")
+            )
+        })
+    }
+
+    /// One control tick, then the statistics and snapshots that fell due.
+    pub(crate) fn tick(&mut self) -> Result<Vec<Completion>, Halt> {
+        if self.stop.load(Ordering::Relaxed) {
+            return Err(Halt::Stopped);
+        }
+        let done = self
+            .bench
+            .run_tick(&mut self.observer)
+            .map_err(|e| Halt::BlowUp(e.to_string()))?;
+        let t = self.bench.time();
+        let half = 0.5 * self.bench.world.dt();
+        if self.stats_every > 0.0 && t + half >= self.next_stats {
+            self.write_stats();
+            while self.next_stats <= t + half {
+                self.next_stats += self.stats_every;
+            }
+        }
+        if self.snapshot_every > 0.0 && t + half >= self.next_snapshot {
+            self.write_snapshot();
+            while self.next_snapshot <= t + half {
+                self.next_snapshot += self.snapshot_every;
+            }
+        }
+        self.progress.update(t, false);
+        Ok(done)
+    }
+
+    /// Sends `line` to `instrument` and ticks until it is answered; `Ok(None)` after
+    /// `timeout` of simulation time without an answer.
+    pub(crate) fn exchange(
+        &mut self,
+        instrument: InstrumentId,
+        line: &str,
+    ) -> Result<Option<Option<String>>, Halt> {
+        let request = RequestId(self.next_request);
+        self.next_request += 1;
+        self.bench.submit(instrument, request, Ok(line.to_string()));
+        let deadline = self.bench.time() + self.timeout;
+        loop {
+            for c in self.tick()? {
+                if c.request == request && c.instrument == instrument {
+                    return Ok(Some(c.reply));
+                }
+            }
+            if self.bench.time() > deadline {
+                return Ok(None);
+            }
+        }
+    }
+
+    /// Runs until simulation time `t` [s].
+    pub(crate) fn run_until(&mut self, t: Real) -> Result<(), Halt> {
+        let half = 0.5 * self.bench.world.dt();
+        while self.bench.time() + half < t {
+            self.tick()?;
+        }
+        Ok(())
+    }
+
+    /// A log line: recorded on `/log`, kept, and echoed.
+    pub(crate) fn log(&mut self, level: LogLevel, message: &str, file: &str, line: u32) {
+        let t = self.bench.time();
+        if let Some(r) = &self.observer.recorder {
+            r.log(t, level, "procedure", message, file, line);
+        }
+        if self.echo {
+            let tag = match level {
+                LogLevel::Debug => "debug",
+                LogLevel::Info => "info",
+                LogLevel::Warning => "warning",
+                LogLevel::Error => "error",
+                LogLevel::Fatal => "fatal",
+            };
+            let at = if file.is_empty() {
+                String::new()
+            } else {
+                format!(" {file}:{line}")
+            };
+            self.progress
+                .println(&format!("[t = {t:.4} s] {tag}{at}: {message}"));
+        }
+        self.log.push((t, level, message.to_string()));
+    }
+
+    /// Engine statistics now, on `/dem/stats`.
+    pub(crate) fn write_stats(&mut self) {
+        let Some(r) = &self.observer.recorder else {
+            return;
+        };
+        r.stats(self.bench.time(), &stats(&self.bench.world));
+    }
+
+    /// The particles and walls now, on `/dem/particles`, `/dem/bodies` and `/dem/walls`.
+    pub(crate) fn write_snapshot(&mut self) {
+        let Some(r) = &self.observer.recorder else {
+            return;
+        };
+        r.snapshot(self.bench.time(), &snapshot(&self.bench.world));
+    }
+}
+
+/// The engine's statistics of `world` as it stands: contacts from the last neighbour
+/// list, the largest overlap by a scan of the listed pairs and the active walls.
+pub(crate) fn stats(world: &World) -> StatsRecord {
+    let s = &world.spheres;
+    let mut max_overlap: Real = 0.0;
+    let mut max_fraction: Real = 0.0;
+    let mut note = |overlap: Real, r: Real| {
+        if overlap > max_overlap {
+            max_overlap = overlap;
+        }
+        if r > 0.0 && overlap / r > max_fraction {
+            max_fraction = overlap / r;
+        }
+    };
+    for (i, j, _) in world.contacts.pairs() {
+        let (i, j) = (i as usize, j as usize);
+        let d = (s.position[i] - s.position[j]).norm();
+        note(s.radius[i] + s.radius[j] - d, s.radius[i].min(s.radius[j]));
+    }
+    for wall in world.walls.walls.iter().filter(|w| w.active) {
+        for k in 0..s.len() {
+            let gap = wall.gap(&s.position[k], s.radius[k]);
+            if gap < 0.0 {
+                note(-gap, s.radius[k]);
+            }
+        }
+    }
+    StatsRecord {
+        step: world.step,
+        dt: world.dt(),
+        kinetic_energy: world.kinetic_energy(),
+        contacts: world.contacts.touching,
+        wall_contacts: world.contacts.wall_touching,
+        max_overlap,
+        max_overlap_fraction: max_fraction,
+        bodies: world.bodies.len() as u64,
+        spheres: s.len() as u64,
+    }
+}
+
+/// A snapshot of `world`'s particles and walls.
+pub(crate) fn snapshot(world: &World) -> ParticleSnapshot {
+    let s = &world.spheres;
+    let b = &world.bodies;
+    let v3 = |v: &crate::math::Vector| [v.x, v.y, v.z];
+    ParticleSnapshot {
+        positions: s.position.iter().map(v3).collect(),
+        radii: s.radius.clone(),
+        body: s.body.clone(),
+        body_positions: b.position.iter().map(v3).collect(),
+        body_orientations: b
+            .orientation
+            .iter()
+            .map(|q| {
+                let q = q.quaternion();
+                [q.i, q.j, q.k, q.w]
+            })
+            .collect(),
+        walls: world
+            .walls
+            .walls
+            .iter()
+            .map(|w| WallSnapshot {
+                name: w.name.clone(),
+                kind: match w.shape {
+                    WallShape::Plane { .. } => "plane",
+                    WallShape::HalfCylinder { .. } => "half-cylinder",
+                    WallShape::Cylinder { .. } => "cylinder",
+                    WallShape::Disk { .. } => "disk",
+                }
+                .to_string(),
+                origin: v3(&w.origin),
+                active: w.active,
+                force: v3(&w.force),
+            })
+            .collect(),
+    }
+}
