@@ -240,39 +240,60 @@ fn end_row(data: &Data, m: &Mark, shaker_runs: &[Run]) -> Check {
                         shown(target),
                         sig(TARGET_TOLERANCE * 100.0)
                     );
-                    match (lo..hi).find(|&k| reached(values[k])) {
-                        None => {
-                            let best = values[lo..hi].iter().copied().fold(
-                                if target >= 0.0 {
-                                    Real::NEG_INFINITY
-                                } else {
-                                    Real::INFINITY
-                                },
-                                |a, b| if target >= 0.0 { a.max(b) } else { a.min(b) },
-                            );
-                            Some(format!(
-                                "the {channel} never reached {}: at most {} by t = {}",
-                                shown(target),
-                                shown(best),
-                                instant(t_end)
-                            ))
-                        }
-                        Some(k) => {
-                            row.measured += &format!(
-                                "; {channel} reached {} at t = {}",
-                                shown(values[k]),
-                                instant(t.time[k])
-                            );
-                            (t_end - t.time[k] > late).then(|| {
-                                format!(
-                                    "the {channel} reached {} at t = {}, {} before the test \
-                                     ended at t = {}",
+                    // A recording that stops before the first sample after the end: the
+                    // last two samples, extended at their rate to the end, stand for it.
+                    let extended = (hi == values.len()
+                        && hi >= lo + 2
+                        && t.time[hi - 1] < t_end
+                        && t_end - t.time[hi - 1] <= late)
+                        .then(|| {
+                            let k = hi - 1;
+                            let rate = (values[k] - values[k - 1]) / (t.time[k] - t.time[k - 1]);
+                            values[k] + rate * (t_end - t.time[k])
+                        })
+                        .filter(|&x| reached(x));
+                    if let Some(x) = extended {
+                        row.measured += &format!(
+                            "; {channel} {} at the end, extended from the last two samples (the \
+                             recording stops before a sample after it)",
+                            shown(x)
+                        );
+                        None
+                    } else {
+                        match (lo..hi).find(|&k| reached(values[k])) {
+                            None => {
+                                let best = values[lo..hi].iter().copied().fold(
+                                    if target >= 0.0 {
+                                        Real::NEG_INFINITY
+                                    } else {
+                                        Real::INFINITY
+                                    },
+                                    |a, b| if target >= 0.0 { a.max(b) } else { a.min(b) },
+                                );
+                                Some(format!(
+                                    "the {channel} never reached {}: at most {} by t = {}",
                                     shown(target),
-                                    instant(t.time[k]),
-                                    duration(t_end - t.time[k]),
+                                    shown(best),
                                     instant(t_end)
-                                )
-                            })
+                                ))
+                            }
+                            Some(k) => {
+                                row.measured += &format!(
+                                    "; {channel} reached {} at t = {}",
+                                    shown(values[k]),
+                                    instant(t.time[k])
+                                );
+                                (t_end - t.time[k] > late).then(|| {
+                                    format!(
+                                        "the {channel} reached {} at t = {}, {} before the test \
+                                     ended at t = {}",
+                                        shown(target),
+                                        instant(t.time[k]),
+                                        duration(t_end - t.time[k]),
+                                        instant(t_end)
+                                    )
+                                })
+                            }
                         }
                     }
                 }

@@ -113,6 +113,9 @@ struct InstronFaults {
     drop_seq: Option<u64>,
     /// Answer `CROS:SPE 60` this much later [s].
     late_reply: Option<f64>,
+    /// Stop recording samples this long after the compression's end [s] (negative:
+    /// before it), as a run whose script ends right after the test does.
+    samples_until: Option<f64>,
 }
 
 /// A compression session: pre-strain a 100 mm column to eps0 = 3 % at 1 mm/s (extension
@@ -229,7 +232,8 @@ fn write_compression(path: &Path, faults: InstronFaults) {
         let load = 40.0 * (x - 0.5).max(0.0);
         let stress = load / (PI * 0.05f64.powi(2) / 4.0) / 1e3;
         let contact = if x > 0.5 { 1.0 } else { 0.0 };
-        if faults.drop_seq != Some(seq) {
+        let cut = faults.samples_until.is_some_and(|d| t > stop2 + d);
+        if faults.drop_seq != Some(seq) && !cut {
             rec.sample(0, seq, t, &[t, x, load, strain * 100.0, stress, contact]);
         }
     }
@@ -515,6 +519,41 @@ fn a_correct_compression_session_passes_and_an_altered_one_fails_for_its_reason(
             "reply latency",
             "/instron/reply",
             "request 2 `CROS:SPE 60` taken up at t = 0.002 s was answered 5 ms later",
+        )],
+    );
+
+    // A recording that stops just after the test ended (the script was done) has no
+    // sample after the end: the last two, extended at their rate, show the strain reached.
+    let stops = dir.file("stops-at-end.mcap");
+    write_compression(
+        &stops,
+        InstronFaults {
+            samples_until: Some(0.004),
+            ..InstronFaults::default()
+        },
+    );
+    let r = report(&stops);
+    assert!(r.passed(), "{r}");
+    let end = r.named("end of test").next().unwrap();
+    assert!(
+        end.measured.contains("extended from the last two samples"),
+        "{r}"
+    );
+    // Samples that stop 50 ms before the end are not extended over that gap.
+    let early = dir.file("stops-early.mcap");
+    write_compression(
+        &early,
+        InstronFaults {
+            samples_until: Some(-0.05),
+            ..InstronFaults::default()
+        },
+    );
+    assert_fails(
+        &report(&early),
+        &[(
+            "end of test",
+            "/instron/telemetry",
+            "the strain never reached 10 %",
         )],
     );
 }
