@@ -27,6 +27,9 @@ fn params() {
 
 plan(2.5);
 let col = column::build(PARAMS);
+if query("instron", "MEAS:CONT?") != "1" {
+    throw `the column no longer touches the platen after un-moulding (${col.lost} particles fell off): there is no column to turn`;
+}
 stage("turn onto the supports");
 let turned = turn_onto_supports();
 log(`turned: ${fixed(turned.length_mm, 2)} mm long, top at ${fixed(turned.top_mm, 2)} mm`);
@@ -54,6 +57,8 @@ mark("test_end", #{
     test: "bending", instrument: "instron", criterion: "extension",
     target: depth, reached: reached, reason: reason, peak_n: peak,
 });
+// Hold a few samples after the end, so the recording shows the stopped state.
+wait(0.03);
 snapshot();
 if reason != "END:EXTENSION" {
     throw `bending ended with ${reason} at ${reached} mm instead of ${depth} mm`;

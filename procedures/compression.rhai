@@ -48,6 +48,8 @@ mark("test_end", #{
     test: "compression", instrument: "instron", criterion: "strain",
     target: PARAMS.strain_end / 100.0, reached: strain / 100.0, reason: reason,
 });
+// Hold a few samples after the end, so the recording shows the stopped state.
+wait(0.03);
 snapshot();
 if reason != "END:STRAIN" {
     throw `compression ended with ${reason} at ${strain} % instead of reaching ${PARAMS.strain_end} %`;

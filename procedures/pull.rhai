@@ -49,6 +49,8 @@ mark("test_end", #{
     test: "pull", instrument: "instron", criterion: "extension",
     target: PARAMS.lift, reached: reached, reason: reason, peak_n: peak, lifted: lifted,
 });
+// Hold a few samples after the end, so the recording shows the stopped state.
+wait(0.03);
 snapshot();
 if reason != "END:EXTENSION" {
     throw `the pull ended with ${reason} at ${reached} mm instead of ${PARAMS.lift} mm`;

@@ -37,6 +37,9 @@ let interval = 10.0 / PARAMS.time_scale;
 let levels = ((PARAMS.maximum - PARAMS.start) / PARAMS.step).floor() + 1.0;
 plan(1.0 + levels * interval);
 let col = column::build(PARAMS);
+if query("shaker", "MEAS:CONT?") != "1" {
+    throw `the column no longer touches its top cap after un-moulding (${col.lost} particles fell off): there is nothing to shake to failure`;
+}
 stage("vibration");
 mark("test_start", #{ test: "vibration" });
 command("shaker", `SOUR:FREQ ${PARAMS.frequency}`);

@@ -120,7 +120,8 @@ fn prestrain(p) {
 }
 
 /// Opens the mould at PARAMS.mould_speed [mm/s], removes it, lets the column stand for
-/// PARAMS.stand [s] and counts the particles lost. Returns the count.
+/// PARAMS.stand [s], counts the particles lost and checks that the column still touches
+/// the platen (marked `standing`). Returns the count.
 fn unmould(p) {
     require(p, ["mould_speed", "stand"]);
     stage("un-mould");
@@ -130,8 +131,12 @@ fn unmould(p) {
     command("clamshell", "MOUL:REM");
     wait(p.stand);
     let lost = query_num("clamshell", "MEAS:LOST?").to_int();
-    mark("unmould", #{ lost: lost });
+    let standing = query("instron", "MEAS:CONT?") == "1";
+    mark("unmould", #{ lost: lost, standing: standing });
     log(`un-moulded: ${lost} particles fell off`);
+    if !standing {
+        warn("the column no longer touches the platen: it collapsed when the mould came off");
+    }
     snapshot();
     lost
 }

@@ -91,6 +91,15 @@ pub fn turn_onto_supports(world: &mut World) -> Result<Turned, String> {
         .fold(Real::NEG_INFINITY, Real::max);
     let gap = 0.05 * d_min;
     let axis = support_top + gap - lowest;
+    let platen_z = world.walls.walls[platen].origin.z;
+    if world.walls.walls[platen].active && axis + highest >= platen_z {
+        return Err(format!(
+            "turned, the column would reach {:.1} mm, into the platen at {:.1} mm: it is no \
+             longer a column (did it collapse when the mould came off?)",
+            (axis + highest) * 1e3,
+            platen_z * 1e3
+        ));
+    }
     let new_centre = vector(0.0, 0.0, axis);
     for i in 0..world.bodies.len() {
         let p = world.bodies.position[i];
