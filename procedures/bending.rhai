@@ -25,6 +25,9 @@ fn params() {
     }
 }
 
+if (PARAMS.speed / PARAMS.lab_speed - PARAMS.time_scale).abs() > 1e-6 * PARAMS.time_scale {
+    throw `time_scale is ${PARAMS.time_scale}, but speed / lab_speed = ${PARAMS.speed / PARAMS.lab_speed}; set them consistently`;
+}
 plan(2.5);
 let col = column::build(PARAMS);
 if query("instron", "MEAS:CONT?") != "1" {

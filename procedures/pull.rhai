@@ -21,10 +21,8 @@ fn params() {
 
 import "column" as column;
 
-plan(1.5);
-let p = PARAMS;
-p.touch_load = 0.0;
-let fill = column::pour(p);
+plan(1.0 + PARAMS.lift / (PARAMS.speed / 60.0));
+column::pour(PARAMS);
 stage("place the hook");
 let hook = place_hook(PARAMS.hook, PARAMS.wire);
 log(`hook laid at ${fixed(hook.z_mm, 2)} mm on a bed ${fixed(hook.bed_top_mm, 2)} mm high`);

@@ -27,14 +27,22 @@ fn params() {
         maximum: #{ value: 6.0, min: 0.001, max: 100.0, doc: "highest level [g]: the test ends there without failure" },
         time_scale: #{ value: 20.0, min: 1.0, max: 1e4, doc: "the lab's 10 s interval over the interval used" },
         ramp: #{ value: 2.0, min: 0.5, max: 1000.0, doc: "cycles of each level change's ramp" },
-        debounce: #{ value: 0.01, min: 0.001, max: 60.0, doc: "how long the top must be free to count as lost contact [s]" },
+        debounce: #{ value: 0.15, min: 0.001, max: 60.0, doc: "how long the top must be free to count as lost contact [s]: a few cycles, since a column that only bounces loses contact for part of every cycle" },
         rig: #{ value: "small", choices: ["small", "full"], doc: "rig size" },
         trials: #{ value: 1, min: 1, max: 100, doc: "runs, seeds seed, seed + 1, ... (one recording each)" },
     }
 }
 
 let interval = 10.0 / PARAMS.time_scale;
-let levels = ((PARAMS.maximum - PARAMS.start) / PARAMS.step).floor() + 1.0;
+if PARAMS.start > PARAMS.maximum {
+    throw `start = ${PARAMS.start} g is above maximum = ${PARAMS.maximum} g`;
+}
+// With a zero step the level is held; plan for ten intervals.
+let levels = if PARAMS.step > 0.0 {
+    ((PARAMS.maximum - PARAMS.start) / PARAMS.step).floor() + 1.0
+} else {
+    10.0
+};
 plan(1.0 + levels * interval);
 let col = column::build(PARAMS);
 if query("shaker", "MEAS:CONT?") != "1" {
@@ -60,7 +68,8 @@ query("shaker", "*OPC?");
 let reason = query("shaker", "ABOR:REAS?");
 let failure = query_num("shaker", "MEAS:FAIL?");
 mark("test_end", #{
-    test: "vibration", instrument: "shaker", criterion: "contact",
+    test: "vibration", instrument: "shaker",
+    criterion: if reason == "MAXIMUM" { "maximum" } else { "contact" },
     target: 0.0, reason: reason, failure_g: failure,
 });
 snapshot();

@@ -16,8 +16,8 @@ fn require(p, keys) {
     }
 }
 
-/// Pours PARAMS.count particles of PARAMS.shape in PARAMS.layers pours (seeds PARAMS.seed,
-/// seed + 1, ...), each filling the space between the packing and the platen. Returns the
+/// Pours PARAMS.count particles of PARAMS.shape in PARAMS.layers pours (pour k seeded with
+/// 1000 PARAMS.seed + k), each into the space between the packing and the platen. Returns the
 /// fill height [mm].
 fn pour(p) {
     require(p, ["shape", "count", "layers", "seed"]);

@@ -31,6 +31,13 @@ pub fn run(args: &RerunArgs) -> Result<(), Failure> {
     let recorded = rerun::from_recording(&args.file).map_err(|e| Failure::Input(e.to_string()))?;
     let p = &recorded.procedure;
     let compiled = procedure::compile(p).map_err(|e| Failure::Input(e.to_string()))?;
+    let failure = |e: procedure::ProcedureError| {
+        if e.is_input() {
+            Failure::Input(e.to_string())
+        } else {
+            Failure::Run(e.to_string())
+        }
+    };
     let values = params::resolve(&compiled.params, &p.name, &recorded.sets).map_err(|e| {
         Failure::Input(format!(
             "{}: the recorded parameters: {e}",
@@ -56,10 +63,10 @@ pub fn run(args: &RerunArgs) -> Result<(), Failure> {
     options.instruments = recorded.instruments.clone();
     options.progress = !args.quiet;
     options.echo = false;
+    options.stop = super::stop_on_ctrl_c();
     options.stats_rate = recorded.stats_rate;
     options.snapshot_rate = recorded.snapshot_rate;
-    let outcome =
-        procedure::run(p, &compiled, &values, &options).map_err(|e| Failure::Run(e.to_string()))?;
+    let outcome = procedure::run(p, &compiled, &values, &options).map_err(failure)?;
     let diffs = rerun::compare(&args.file, &output).map_err(|e| Failure::Io(e.to_string()))?;
     let mut differ = 0;
     for d in &diffs {

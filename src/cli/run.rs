@@ -3,8 +3,7 @@
 //! a Z column on the small rig (a few minutes on two cores), recorded under `recordings/`.
 
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::atomic::Ordering;
 
 use clap::Args;
 
@@ -106,26 +105,6 @@ fn trial_path(path: &std::path::Path, k: i64) -> PathBuf {
     path.with_file_name(format!("{stem}-trial{k}{ext}"))
 }
 
-/// Stops the run on Ctrl-C (the recording is finished).
-fn stop_on_ctrl_c() -> Arc<AtomicBool> {
-    let stop = Arc::new(AtomicBool::new(false));
-    let flag = stop.clone();
-    std::thread::spawn(move || {
-        let Ok(rt) = tokio::runtime::Builder::new_current_thread()
-            .enable_all()
-            .build()
-        else {
-            return;
-        };
-        rt.block_on(async {
-            if tokio::signal::ctrl_c().await.is_ok() {
-                flag.store(true, Ordering::Relaxed);
-            }
-        });
-    });
-    stop
-}
-
 /// Runs `granlab run`.
 pub fn run(args: &RunArgs) -> Result<(), Failure> {
     let input = |e: procedure::ProcedureError| Failure::Input(e.to_string());
@@ -158,12 +137,18 @@ pub fn run(args: &RunArgs) -> Result<(), Failure> {
         let seed = seed.map(|s| format!("-seed{s}")).unwrap_or_default();
         PathBuf::from("recordings").join(format!("{}{seed}-{}.mcap", p.name, utc_stamp()))
     });
-    let stop = stop_on_ctrl_c();
+    if trials < 1 {
+        return Err(Failure::Input(format!("trials = {trials}: at least 1")));
+    }
+    let stop = super::stop_on_ctrl_c();
     let mut failed = None;
     for k in 0..trials {
         let mut values = values.clone();
         if let (Some(s), true) = (seed, trials > 1) {
-            values.insert("seed".into(), Value::Int(s + k));
+            let Some(seed) = s.checked_add(k) else {
+                return Err(Failure::Input(format!("seed {s} + trial {k} overflows")));
+            };
+            values.insert("seed".into(), Value::Int(seed));
         }
         let path = if trials > 1 {
             trial_path(&output, k + 1)

@@ -76,6 +76,17 @@ fn drain_errors(s: &Shared, instrument: &str) -> Res<Vec<String>> {
     Ok(errors)
 }
 
+/// A number argument that may be written as an integer (`wait(1)`).
+fn number(what: &str, v: &Dynamic) -> Res<f64> {
+    if let Some(x) = v.clone().try_cast::<f64>() {
+        Ok(x)
+    } else if let Some(x) = v.clone().try_cast::<i64>() {
+        Ok(x as f64)
+    } else {
+        fail(format!("{what}: expected a number, not {}", v.type_name()))
+    }
+}
+
 fn to_json(name: &str, key: &str, v: &Dynamic) -> Res<serde_json::Value> {
     if let Some(x) = v.clone().try_cast::<i64>() {
         Ok(serde_json::Value::from(x))
@@ -93,6 +104,22 @@ fn to_json(name: &str, key: &str, v: &Dynamic) -> Res<serde_json::Value> {
             v.type_name()
         ))
     }
+}
+
+/// How far beyond the mould radius a particle counts as fallen off [m] (the clamshell's
+/// `lost_margin` default).
+const LOST_MARGIN: Real = 5e-3;
+
+/// The mould's radius [m] (infinite without a mould).
+fn mould_radius(world: &crate::dem::World) -> Real {
+    world
+        .walls
+        .find("mould+x")
+        .and_then(|id| match world.walls.get(id).shape {
+            crate::dem::WallShape::HalfCylinder { radius, .. } => Some(radius),
+            _ => None,
+        })
+        .unwrap_or(Real::INFINITY)
 }
 
 /// Registers every script function on `engine`, acting on `session`; `shapes` are the
@@ -149,13 +176,15 @@ pub(crate) fn register(engine: &mut Engine, session: &Shared, shapes: Vec<(Strin
             fail(format!("{instrument} reported: {}", errors.join("; ")))
         }
     });
-    engine.register_fn("fixed", |x: f64, digits: i64| -> String {
-        format!("{x:.*}", digits.clamp(0, 17) as usize)
+    engine.register_fn("fixed", |x: Dynamic, digits: i64| -> Res<String> {
+        let x = number("fixed", &x)?;
+        Ok(format!("{x:.*}", digits.clamp(0, 17) as usize))
     });
     let s = session.clone();
     engine.register_fn("now", move || -> f64 { s.borrow().bench.time() });
     let s = session.clone();
-    engine.register_fn("wait", move |seconds: f64| -> Res<()> {
+    engine.register_fn("wait", move |seconds: Dynamic| -> Res<()> {
+        let seconds = number("wait", &seconds)?;
         if !(seconds >= 0.0 && seconds.is_finite()) {
             return fail(format!(
                 "wait({seconds}): the time must be a number of seconds >= 0"
@@ -172,9 +201,11 @@ pub(crate) fn register(engine: &mut Engine, session: &Shared, shapes: Vec<(Strin
         let s = session.clone();
         let wait_until = move |ctx: NativeCallContext,
                                condition: FnPtr,
-                               timeout: f64,
-                               every: f64|
+                               timeout: Dynamic,
+                               every: Dynamic|
               -> Res<bool> {
+            let timeout = number("wait_until", &timeout)?;
+            let every = number("wait_until", &every)?;
             if !(timeout >= 0.0 && timeout.is_finite()) {
                 return fail(format!(
                     "wait_until: the timeout must be a number of seconds >= 0, not {timeout}"
@@ -213,8 +244,8 @@ pub(crate) fn register(engine: &mut Engine, session: &Shared, shapes: Vec<(Strin
         } else {
             engine.register_fn(
                 "wait_until",
-                move |ctx: NativeCallContext, condition: FnPtr, timeout: f64| -> Res<bool> {
-                    wait_until(ctx, condition, timeout, 0.0)
+                move |ctx: NativeCallContext, condition: FnPtr, timeout: Dynamic| -> Res<bool> {
+                    wait_until(ctx, condition, timeout, Dynamic::from_float(0.0))
                 },
             );
         }
@@ -266,7 +297,8 @@ pub(crate) fn register(engine: &mut Engine, session: &Shared, shapes: Vec<(Strin
         session.log(LogLevel::Info, &format!("stage: {name}"), &file, line);
     });
     let s = session.clone();
-    engine.register_fn("plan", move |seconds: f64| -> Res<()> {
+    engine.register_fn("plan", move |seconds: Dynamic| -> Res<()> {
+        let seconds = number("plan", &seconds)?;
         if !(seconds > 0.0 && seconds.is_finite()) {
             return fail(format!("plan({seconds}): the planned time must be > 0 s"));
         }
@@ -274,7 +306,8 @@ pub(crate) fn register(engine: &mut Engine, session: &Shared, shapes: Vec<(Strin
         Ok(())
     });
     let s = session.clone();
-    engine.register_fn("set_timeout", move |seconds: f64| -> Res<()> {
+    engine.register_fn("set_timeout", move |seconds: Dynamic| -> Res<()> {
+        let seconds = number("set_timeout", &seconds)?;
         if !(seconds > 0.0 && seconds.is_finite()) {
             return fail(format!("set_timeout({seconds}): the timeout must be > 0 s"));
         }
@@ -300,7 +333,9 @@ pub(crate) fn register(engine: &mut Engine, session: &Shared, shapes: Vec<(Strin
     let s = session.clone();
     engine.register_fn("turn_onto_supports", move || -> Res<Map> {
         let mut session = s.borrow_mut();
-        let turned = match hands::turn_onto_supports(&mut session.bench.world) {
+        let world = &session.bench.world;
+        let reach = mould_radius(world) + LOST_MARGIN;
+        let turned = match hands::turn_onto_supports(&mut session.bench.world, reach) {
             Ok(t) => t,
             Err(e) => return fail(format!("turn_onto_supports: {e}")),
         };
@@ -313,7 +348,8 @@ pub(crate) fn register(engine: &mut Engine, session: &Shared, shapes: Vec<(Strin
     let s = session.clone();
     engine.register_fn(
         "place_hook",
-        move |shape: &str, stiffness: f64| -> Res<Map> {
+        move |shape: &str, stiffness: Dynamic| -> Res<Map> {
+            let stiffness = number("place_hook", &stiffness)?;
             let Some((_, template)) = shapes.iter().find(|(k, _)| k.eq_ignore_ascii_case(shape))
             else {
                 let names: Vec<&str> = shapes.iter().map(|(k, _)| k.as_str()).collect();
@@ -330,14 +366,7 @@ pub(crate) fn register(engine: &mut Engine, session: &Shared, shapes: Vec<(Strin
             let mut session = s.borrow_mut();
             let world = &mut session.bench.world;
             let material = world.materials.find("grain").unwrap_or_default();
-            let within = world
-                .walls
-                .find("mould+x")
-                .and_then(|id| match world.walls.get(id).shape {
-                    crate::dem::WallShape::HalfCylinder { radius, .. } => Some(radius),
-                    _ => None,
-                })
-                .unwrap_or(Real::INFINITY);
+            let within = mould_radius(world);
             let hook = match hands::place_hook(world, *template, material, stiffness, within) {
                 Ok(h) => h,
                 Err(e) => return fail(format!("place_hook: {e}")),
@@ -349,7 +378,8 @@ pub(crate) fn register(engine: &mut Engine, session: &Shared, shapes: Vec<(Strin
         },
     );
     let s = session.clone();
-    engine.register_fn("count_above", move |z_mm: f64| -> i64 {
-        hands::count_above(&s.borrow().bench.world, z_mm * 1e-3) as i64
+    engine.register_fn("count_above", move |z_mm: Dynamic| -> Res<i64> {
+        let z_mm = number("count_above", &z_mm)?;
+        Ok(hands::count_above(&s.borrow().bench.world, z_mm * 1e-3) as i64)
     });
 }

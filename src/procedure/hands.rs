@@ -38,9 +38,10 @@ pub struct Turned {
     pub axis: Real,
 }
 
-/// Turns the column standing between `floor` and `platen` onto the bending supports. See
-/// the module docs.
-pub fn turn_onto_supports(world: &mut World) -> Result<Turned, String> {
+/// Turns the column standing between `floor` and `platen` onto the bending supports: the
+/// bodies centred within `reach` [m] of the axis (the particles that fell off stay where
+/// they lie). See the module docs.
+pub fn turn_onto_supports(world: &mut World, reach: Real) -> Result<Turned, String> {
     let floor = wall(world, "floor")?;
     let platen = wall(world, "platen")?;
     let supports = [wall(world, "support-x")?, wall(world, "support+x")?];
@@ -81,13 +82,25 @@ pub fn turn_onto_supports(world: &mut World) -> Result<Turned, String> {
     // -x and the platen end to +x.
     let centre = vector(0.0, 0.0, 0.5 * (bottom + top));
     let turn = Rotation::from_axis_angle(&Vector::y_axis(), 0.5 * std::f64::consts::PI);
+    let held: Vec<bool> = world
+        .bodies
+        .position
+        .iter()
+        .map(|p| p.x.hypot(p.y) <= reach)
+        .collect();
     let s = &world.spheres;
     let d_min = 2.0 * world.min_radius();
-    let lowest = (0..s.len())
-        .map(|k| (turn * (s.position[k] - centre)).z - s.radius[k])
+    let turned: Vec<usize> = (0..s.len()).filter(|&k| held[s.body[k] as usize]).collect();
+    if turned.is_empty() {
+        return Err("there is no column to turn (no particle on the axis)".into());
+    }
+    let lowest = turned
+        .iter()
+        .map(|&k| (turn * (s.position[k] - centre)).z - s.radius[k])
         .fold(Real::INFINITY, Real::min);
-    let highest = (0..s.len())
-        .map(|k| (turn * (s.position[k] - centre)).z + s.radius[k])
+    let highest = turned
+        .iter()
+        .map(|&k| (turn * (s.position[k] - centre)).z + s.radius[k])
         .fold(Real::NEG_INFINITY, Real::max);
     let gap = 0.05 * d_min;
     let axis = support_top + gap - lowest;
@@ -101,7 +114,7 @@ pub fn turn_onto_supports(world: &mut World) -> Result<Turned, String> {
         ));
     }
     let new_centre = vector(0.0, 0.0, axis);
-    for i in 0..world.bodies.len() {
+    for i in (0..world.bodies.len()).filter(|&i| held[i]) {
         let p = world.bodies.position[i];
         let q = world.bodies.orientation[i];
         world.set_body_state(
@@ -144,8 +157,9 @@ pub struct Hook {
 }
 
 /// Places a hook particle of `template` on the bed's axis and ties it to the crosshead
-/// (straight above, at the platen's height) by a wire of `stiffness` [N/m]. See the module
-/// docs.
+/// (straight above, at the platen's height) by a wire of `stiffness` [N/m]. The bed's top
+/// is the highest sphere top among spheres centred within `within` [m] of the axis (the
+/// mould radius). See the module docs.
 pub fn place_hook(
     world: &mut World,
     template: crate::dem::TemplateId,

@@ -8,7 +8,9 @@
 //! # The sandbox
 //!
 //! Scripts get Rhai's standard library (arithmetic, strings, arrays, maps, closures) and
-//! the functions below, nothing else: no files, no network, no processes, no `eval`.
+//! the functions below, nothing else: no files, no network, no processes, no `eval`, and
+//! no wall clock (`sleep` and `timestamp` are refused: time is simulation time). Times and
+//! numbers may be written as integers (`wait(1)`).
 //! `import "column" as column;` loads a module of the shipped library
 //! (`procedures/lib/`), never a file. Strings, arrays, maps and call depth are bounded.
 //! Ctrl-C stops a script even in a loop that never waits.
@@ -30,7 +32,7 @@
 //! | `telemetry(inst) -> map` | the latest telemetry sample: `seq`, `time` and one entry per channel, in the definition's units; `()` before the first |
 //! | `now() -> float` | simulation time |
 //! | `fixed(x, n) -> string` | `x` with `n` decimals, for messages |
-//! | `log(x)`, `warn(x)`, `log_debug(x)`, `print(x)`, `debug(x)` | the procedure's log (`/log`, with file and line) |
+//! | `log(x)`, `warn(x)`, `log_debug(x)`, `debug(x)` | the procedure's log (`/log`, with file and line); `print(x)` logs without them |
 //! | `stage(name)` | names the stage the run is in (log and progress bar) |
 //! | `plan(t)` | the simulation time the run is expected to take (for the progress bar's ETA) |
 //! | `mark(name, #{...})` | a procedure mark on `/procedure/mark`: what the validator and the analyses read (e.g. `prestrain`, `test_end`) |

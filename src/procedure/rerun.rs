@@ -7,8 +7,7 @@
 //! back; [`compare`] then checks the new recording against the old one, topic by topic,
 //! message by message: the DEM is deterministic (bitwise, for any thread count), so a
 //! faithful rerun reproduces every command, reply, sample, event, mark, statistic and
-//! snapshot exactly. Only `/log` is compared by level and message (its text is the
-//! same; nothing else in it may differ either, but it is reported separately).
+//! snapshot exactly, and every log line.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -160,8 +159,8 @@ fn difference(a: &serde_json::Value, b: &serde_json::Value, path: &str) -> Optio
         _ => {
             let show = |v: &serde_json::Value| {
                 let t = v.to_string();
-                if t.len() > 80 {
-                    format!("{}...", &t[..80])
+                if t.chars().count() > 80 {
+                    format!("{}...", t.chars().take(80).collect::<String>())
                 } else {
                     t
                 }

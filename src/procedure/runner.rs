@@ -83,7 +83,8 @@ pub enum ProcedureError {
         column: usize,
         /// What was wrong.
         message: String,
-        /// The calls it happened in, innermost last: `in fn build (procedures/x.rhai:3:5)`.
+        /// The calls it went through, outermost first: `in build, called at
+        /// procedures/x.rhai:3:5`.
         trace: Vec<String>,
     },
     /// The `params()` declaration is wrong.
@@ -197,7 +198,20 @@ pub struct Compiled {
 /// in it), no `eval`, imports only from the procedure's library, bounded sizes and depths.
 fn sandbox() -> Engine {
     let mut engine = Engine::new();
+    // No file resolver, not even while the library itself is compiled.
+    engine.set_module_resolver(rhai::module_resolvers::DummyModuleResolver::new());
     engine.disable_symbol("eval");
+    // The standard library's wall-clock functions: `sleep` would block outside simulation
+    // time (and past Ctrl-C), `timestamp` would make a run depend on the wall clock.
+    let refused = || -> Result<(), Box<EvalAltResult>> {
+        Err("sleep() is not available in a procedure: it would wait in wall-clock time; use wait(t), which waits in simulation time".into())
+    };
+    // Both overloads, so they replace the standard library's (an exact type wins).
+    engine.register_fn("sleep", move |_: i64| refused());
+    engine.register_fn("sleep", move |_: f64| refused());
+    engine.register_fn("timestamp", || -> Result<(), Box<EvalAltResult>> {
+        Err("timestamp() is not available in a procedure: it would read the wall clock; use now(), the simulation time".into())
+    });
     engine.set_max_call_levels(64);
     engine.set_max_expr_depths(128, 64);
     engine.set_max_string_size(1 << 20);
@@ -301,6 +315,8 @@ fn resolver(
 /// Parses the procedure and reads its `params()` (without running anything else).
 pub fn compile(procedure: &Procedure) -> Result<Compiled, ProcedureError> {
     let mut engine = sandbox();
+    // params() only builds a map: a bound on its work keeps a runaway one from hanging.
+    engine.set_max_operations(1_000_000);
     let resolver = resolver(&engine, procedure)?;
     engine.set_module_resolver(resolver);
     let mut ast = engine

@@ -61,6 +61,8 @@ fn every_script_error_is_located_and_pinned() {
         "wait_negative",
         "timeout",
         "module_error",
+        "sleep",
+        "library_import",
     ] {
         let (got, _) = fail(name, &dir);
         // Every message starts with the file, then line and column.
@@ -140,4 +142,17 @@ fn compile_errors_are_input_errors() {
         text.contains("compression") && text.contains("no such file"),
         "{text}"
     );
+}
+
+#[test]
+fn a_library_module_cannot_import_files() {
+    // The library is user input too (a recording's attachments, for `granlab rerun`).
+    let mut p = Procedure::new("x", "x.rhai", "import \"evil\" as e;");
+    p.library = vec![(
+        "evil".into(),
+        "procedures/lib/evil.rhai".into(),
+        "import \"src/main\" as m;".into(),
+    )];
+    let e = procedure::compile(&p).err().unwrap().to_string();
+    assert!(e.contains("Module not found: src/main"), "{e}");
 }
