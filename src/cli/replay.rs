@@ -15,7 +15,6 @@
 //! `--topics /instron/telemetry,/shaker/reply` only those topics. What the ports answer is
 //! described in [`crate::lab::replay`].
 
-use std::net::{IpAddr, SocketAddr};
 use std::path::PathBuf;
 
 use clap::Args;
@@ -43,21 +42,9 @@ pub struct ReplayArgs {
     /// Start over at the end, until Ctrl-C.
     #[arg(long = "loop")]
     pub looping: bool,
-    /// Address to listen on.
-    #[arg(long, default_value = "127.0.0.1")]
-    pub host: IpAddr,
-    /// Command port of the Instron 5800 twin.
-    #[arg(long, default_value_t = 5025)]
-    pub instron_port: u16,
-    /// Command port of the VG-100 shaker twin.
-    #[arg(long, default_value_t = 5026)]
-    pub shaker_port: u16,
-    /// Command port of the clamshell mould twin.
-    #[arg(long, default_value_t = 5027)]
-    pub clamshell_port: u16,
-    /// Telemetry port = command port + this (with port 0, telemetry gets a free port too).
-    #[arg(long, default_value_t = 10)]
-    pub telemetry_offset: u16,
+    /// Where the twins' ports are re-served.
+    #[command(flatten)]
+    pub ports: super::serve::PortArgs,
 }
 
 /// `--start`: a bare number of seconds, or a time with its unit.
@@ -107,19 +94,7 @@ pub fn run(args: &ReplayArgs) -> Result<(), Failure> {
         .enable_all()
         .build()
         .map_err(|e| Failure::Io(format!("cannot start the network runtime: {e}")))?;
-    let offset = |port: u16| {
-        if port == 0 {
-            0
-        } else {
-            port.saturating_add(args.telemetry_offset)
-        }
-    };
-    let addr = |port: u16| SocketAddr::new(args.host, port);
-    let known = [
-        ("instron", args.instron_port),
-        ("shaker", args.shaker_port),
-        ("clamshell", args.clamshell_port),
-    ];
+    let known = args.ports.named();
     let mut order: Vec<(String, u16)> = Vec::new();
     for (name, port) in known {
         if replay.instruments().contains(&name) {
@@ -136,7 +111,7 @@ pub fn run(args: &ReplayArgs) -> Result<(), Failure> {
     runtime.block_on(async move {
         for (name, port) in &order {
             let e = replay
-                .listen(name, addr(*port), addr(offset(*port)))
+                .listen(name, args.ports.command(*port), args.ports.telemetry(*port))
                 .await
                 .map_err(failure)?;
             println!(

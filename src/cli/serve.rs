@@ -30,9 +30,9 @@ use crate::lab::setup::{standard_bench, InstrumentFiles};
 use crate::lab::{BenchParams, RigParams};
 use crate::record::RecordOptions;
 
-/// Arguments of `granlab serve`.
+/// The twins' addresses, shared by `serve` and `replay`.
 #[derive(Debug, Args)]
-pub struct ServeArgs {
+pub struct PortArgs {
     /// Address to listen on.
     #[arg(long, default_value = "127.0.0.1")]
     pub host: IpAddr,
@@ -48,6 +48,40 @@ pub struct ServeArgs {
     /// Telemetry port = command port + this (with port 0, telemetry gets a free port too).
     #[arg(long, default_value_t = 10)]
     pub telemetry_offset: u16,
+}
+
+impl PortArgs {
+    /// The command ports by twin name.
+    pub fn named(&self) -> [(&'static str, u16); 3] {
+        [
+            ("instron", self.instron_port),
+            ("shaker", self.shaker_port),
+            ("clamshell", self.clamshell_port),
+        ]
+    }
+
+    /// The command address on `port`.
+    pub fn command(&self, port: u16) -> SocketAddr {
+        SocketAddr::new(self.host, port)
+    }
+
+    /// The telemetry address that goes with the command port `port` (a free port for 0).
+    pub fn telemetry(&self, port: u16) -> SocketAddr {
+        let port = if port == 0 {
+            0
+        } else {
+            port.saturating_add(self.telemetry_offset)
+        };
+        SocketAddr::new(self.host, port)
+    }
+}
+
+/// Arguments of `granlab serve`.
+#[derive(Debug, Args)]
+pub struct ServeArgs {
+    /// Where the twins listen.
+    #[command(flatten)]
+    pub ports: PortArgs,
     /// Rig size: full (50 mm x 100 mm mould) or small (30 mm x 60 mm).
     #[arg(long, default_value = "full", value_parser = ["full", "small"])]
     pub rig: String,
@@ -107,14 +141,6 @@ pub fn run(args: &ServeArgs) -> Result<(), Failure> {
         &files,
     )
     .map_err(|e| Failure::Input(e.to_string()))?;
-    let offset = |port: u16| {
-        if port == 0 {
-            0
-        } else {
-            port.saturating_add(args.telemetry_offset)
-        }
-    };
-    let addr = |port: u16| SocketAddr::new(args.host, port);
     let lab = Lab::start(
         bench,
         LabOptions {
@@ -126,13 +152,9 @@ pub fn run(args: &ServeArgs) -> Result<(), Failure> {
     )
     .map_err(|e| Failure::Io(e.to_string()))?;
     let mut endpoints = Vec::new();
-    for (name, port) in [
-        ("instron", args.instron_port),
-        ("shaker", args.shaker_port),
-        ("clamshell", args.clamshell_port),
-    ] {
+    for (name, port) in args.ports.named() {
         let endpoint = lab
-            .listen(name, addr(port), addr(offset(port)))
+            .listen(name, args.ports.command(port), args.ports.telemetry(port))
             .map_err(|e| Failure::Io(e.to_string()))?;
         endpoints.push(endpoint);
     }
