@@ -79,24 +79,14 @@ fn approach(p, above_mm) {
     query_num("instron", "CROS:POS?")
 }
 
-/// The mould's diameter [mm] on the rig PARAMS.rig (`small`: 30 mm, `full`: 50 mm).
-fn mould_diameter(p) {
-    if p.rig == "full" { 50.0 } else { 30.0 }
-}
-
-/// The mould's height [mm] on the rig PARAMS.rig (`small`: 60 mm, `full`: 100 mm).
-fn mould_height(p) {
-    if p.rig == "full" { 100.0 } else { 60.0 }
-}
-
 /// Pours, then compresses the packing to PARAMS.eps0 with the platen and holds it there.
 /// Returns #{ height_mm, diameter_mm, fill_mm }: the column's height at first contact
 /// (its initial height) and its diameter.
 fn prestrain(p) {
-    require(p, ["eps0", "rig"]);
+    require(p, ["eps0"]);
     let fill = pour(p);
     stage("pre-strain");
-    let diameter = mould_diameter(p);
+    let diameter = rig().mould_diameter_mm;
     let height = approach(p, fill + 2.0);
     if height < 2.0 * diameter {
         warn(`the column is ${fixed(height, 2)} mm high and ${fixed(diameter, 2)} mm across: an aspect ratio below 2:1 (pour more particles)`);

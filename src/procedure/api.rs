@@ -7,7 +7,7 @@ use std::rc::Rc;
 use rhai::{Dynamic, Engine, EvalAltResult, FnPtr, Map, NativeCallContext, Position};
 
 use crate::dem::TemplateId;
-use crate::math::Real;
+use crate::lab::rig::RigParams;
 use crate::record::LogLevel;
 
 use super::hands;
@@ -106,25 +106,29 @@ fn to_json(name: &str, key: &str, v: &Dynamic) -> Res<serde_json::Value> {
     }
 }
 
-/// How far beyond the mould radius a particle counts as fallen off [m] (the clamshell's
-/// `lost_margin` default).
-const LOST_MARGIN: Real = 5e-3;
-
-/// The mould's radius [m] (infinite without a mould).
-fn mould_radius(world: &crate::dem::World) -> Real {
-    world
-        .walls
-        .find("mould+x")
-        .and_then(|id| match world.walls.get(id).shape {
-            crate::dem::WallShape::HalfCylinder { radius, .. } => Some(radius),
-            _ => None,
-        })
-        .unwrap_or(Real::INFINITY)
-}
-
-/// Registers every script function on `engine`, acting on `session`; `shapes` are the
-/// rig's pourable shapes by keyword (for `place_hook`).
-pub(crate) fn register(engine: &mut Engine, session: &Shared, shapes: Vec<(String, TemplateId)>) {
+/// Registers every script function on `engine`, acting on `session`, on the rig built from
+/// `rig` whose pourable shapes by keyword are `shapes` (for `place_hook`).
+pub(crate) fn register(
+    engine: &mut Engine,
+    session: &Shared,
+    rig: &RigParams,
+    shapes: Vec<(String, TemplateId)>,
+) {
+    let dims = rig.clone();
+    engine.register_fn("rig", move || -> Map {
+        let mut map = Map::new();
+        for (key, value) in [
+            ("mould_diameter_mm", 2.0 * dims.mould_radius),
+            ("mould_height_mm", dims.mould_height),
+            ("platen_start_mm", dims.platen_start),
+            ("span_mm", dims.span),
+            ("d_mm", dims.d),
+        ] {
+            map.insert(key.into(), Dynamic::from_float(value * 1e3));
+        }
+        map
+    });
+    let mould_radius = rig.mould_radius;
     let s = session.clone();
     engine.register_fn("send", move |instrument: &str, line: &str| -> Res<()> {
         exchange(&s, instrument, line).map(|_| ())
@@ -333,8 +337,16 @@ pub(crate) fn register(engine: &mut Engine, session: &Shared, shapes: Vec<(Strin
     let s = session.clone();
     engine.register_fn("turn_onto_supports", move || -> Res<Map> {
         let mut session = s.borrow_mut();
-        let world = &session.bench.world;
-        let reach = mould_radius(world) + LOST_MARGIN;
+        // Particles centred beyond the clamshell's lost margin have fallen off: not turned.
+        let margin = session
+            .bench
+            .find("clamshell")
+            .and_then(|id| {
+                let def = session.bench.device(id).twin().definition();
+                def.settings.get("lost_margin").copied()
+            })
+            .unwrap_or(0.0);
+        let reach = mould_radius + margin;
         let turned = match hands::turn_onto_supports(&mut session.bench.world, reach) {
             Ok(t) => t,
             Err(e) => return fail(format!("turn_onto_supports: {e}")),
@@ -366,7 +378,7 @@ pub(crate) fn register(engine: &mut Engine, session: &Shared, shapes: Vec<(Strin
             let mut session = s.borrow_mut();
             let world = &mut session.bench.world;
             let material = world.materials.find("grain").unwrap_or_default();
-            let within = mould_radius(world);
+            let within = mould_radius;
             let hook = match hands::place_hook(world, *template, material, stiffness, within) {
                 Ok(h) => h,
                 Err(e) => return fail(format!("place_hook: {e}")),

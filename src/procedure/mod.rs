@@ -41,6 +41,7 @@
 //! | `turn_onto_supports() -> map` | by hand: turns the column onto the bending supports ([`hands::turn_onto_supports`]); `length_mm`, `top_mm`, `axis_mm` |
 //! | `place_hook(shape, k) -> map` | by hand: lays a hook particle on the bed, on a wire of stiffness `k` [N/m] to the crosshead ([`hands::place_hook`]); `z_mm`, `bed_top_mm` |
 //! | `count_above(z_mm) -> int` | bodies whose centre is above `z_mm` |
+//! | `rig() -> map` | the rig's dimensions: `mould_diameter_mm`, `mould_height_mm`, `platen_start_mm`, `span_mm`, `d_mm` (the particles' sphere diameter) |
 //!
 //! `throw "message"` ends the script with an error. Every error names its file, line and
 //! column, and the calls it went through; the recording keeps everything up to it, and the

@@ -497,7 +497,7 @@ pub fn run(
         options.echo,
     )));
     let mut engine = sandbox();
-    super::api::register(&mut engine, &session, shapes);
+    super::api::register(&mut engine, &session, &rig, shapes);
     let s = session.clone();
     engine.on_print(move |text| {
         s.borrow_mut().log(LogLevel::Info, text, "", 0);
