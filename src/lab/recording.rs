@@ -11,6 +11,34 @@ use crate::twin::TwinEvent;
 
 use super::bench::{Bench, BenchObserver, InstrumentId, RequestId};
 
+/// The recorder's view of an instrument called `name` with `definition`: its telemetry
+/// channels with their units, at `rate` [Hz].
+pub fn instrument_info(
+    name: &str,
+    definition: &crate::twin::InstrumentDefinition,
+    rate: Real,
+) -> InstrumentInfo {
+    InstrumentInfo {
+        name: name.to_string(),
+        channels: definition
+            .telemetry
+            .channels
+            .iter()
+            .map(|c| (c.name.clone(), c.unit.clone()))
+            .collect(),
+        rate,
+    }
+}
+
+/// A definition file as a recording's attachment, `instruments/<twin>.toml`.
+pub fn definition_attachment(definition: &crate::twin::InstrumentDefinition) -> Attachment {
+    Attachment {
+        name: format!("instruments/{}.toml", definition.twin),
+        media_type: "application/toml".into(),
+        data: definition.text.clone().into_bytes(),
+    }
+}
+
 /// The recorder's view of each instrument on `bench`: names, channels with units, rates.
 pub fn instruments(bench: &Bench) -> Vec<InstrumentInfo> {
     bench
@@ -19,17 +47,7 @@ pub fn instruments(bench: &Bench) -> Vec<InstrumentInfo> {
         .enumerate()
         .map(|(k, name)| {
             let twin = bench.device(InstrumentId(k)).twin();
-            InstrumentInfo {
-                name: name.to_string(),
-                channels: twin
-                    .definition()
-                    .telemetry
-                    .channels
-                    .iter()
-                    .map(|c| (c.name.clone(), c.unit.clone()))
-                    .collect(),
-                rate: twin.sample_rate(),
-            }
+            instrument_info(name, twin.definition(), twin.sample_rate())
         })
         .collect()
 }
@@ -46,14 +64,7 @@ pub fn run_info(bench: &Bench, extra: &[(&str, String)]) -> RunInfo {
         run.insert(k.to_string(), v.clone());
     }
     let attachments = (0..bench.names().len())
-        .map(|k| {
-            let def = bench.device(InstrumentId(k)).twin().definition();
-            Attachment {
-                name: format!("instruments/{}.toml", def.twin),
-                media_type: "application/toml".into(),
-                data: def.text.clone().into_bytes(),
-            }
-        })
+        .map(|k| definition_attachment(bench.device(InstrumentId(k)).twin().definition()))
         .collect();
     RunInfo {
         metadata: vec![("run".to_string(), run)],

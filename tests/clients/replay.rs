@@ -9,7 +9,7 @@ use std::path::PathBuf;
 use std::process::Command;
 
 use granlab::lab::replay::{Replay, ReplayOptions};
-use granlab::record::{Attachment, InstrumentInfo, LogLevel, RecordOptions, Recorder, RunInfo};
+use granlab::record::{LogLevel, RecordOptions, Recorder, RunInfo};
 use granlab::twin::Instron;
 
 use super::pyvisa::python;
@@ -18,23 +18,10 @@ use super::pyvisa::python;
 /// replay outlasts the client.
 fn write_recording(path: &std::path::Path) {
     let definition = Instron::builtin_definition().unwrap();
-    let info = InstrumentInfo {
-        name: "instron".into(),
-        channels: definition
-            .telemetry
-            .channels
-            .iter()
-            .map(|c| (c.name.clone(), c.unit.clone()))
-            .collect(),
-        rate: 1.0,
-    };
+    let info = granlab::lab::recording::instrument_info("instron", &definition, 1.0);
     let run = RunInfo {
         metadata: Vec::new(),
-        attachments: vec![Attachment {
-            name: "instruments/instron-5800.toml".into(),
-            media_type: "application/toml".into(),
-            data: definition.text.clone().into_bytes(),
-        }],
+        attachments: vec![granlab::lab::recording::definition_attachment(&definition)],
     };
     let rec = Recorder::create(RecordOptions::new(path), run, &[info]).unwrap();
     let exchanges = [

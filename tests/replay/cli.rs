@@ -12,7 +12,7 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use granlab::protocol::TelemetryFormat;
-use granlab::record::{Attachment, InstrumentInfo, LogLevel, RecordOptions, Recorder, RunInfo};
+use granlab::record::{InstrumentInfo, LogLevel, RecordOptions, Recorder, RunInfo};
 use granlab::twin::Instron;
 
 use crate::record::TempDir;
@@ -33,11 +33,7 @@ fn write_recording(path: &Path) -> Vec<String> {
         .collect();
     let run = RunInfo {
         metadata: Vec::new(),
-        attachments: vec![Attachment {
-            name: "instruments/instron-5800.toml".into(),
-            media_type: "application/toml".into(),
-            data: definition.text.clone().into_bytes(),
-        }],
+        attachments: vec![granlab::lab::recording::definition_attachment(&definition)],
     };
     let info = InstrumentInfo {
         name: "instron".into(),

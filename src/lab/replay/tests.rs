@@ -13,7 +13,7 @@ use tokio::time::Instant;
 use super::*;
 use crate::protocol::{parse_sample_line, ScpiClient, TelemetryFormat};
 use crate::record::testing::{instruments, TempDir};
-use crate::record::{Attachment, InstrumentInfo, LogLevel, RecordOptions, Recorder, RunInfo};
+use crate::record::{LogLevel, RecordOptions, Recorder, RunInfo};
 use crate::twin::Instron;
 
 /// Tokio's timer resolution: a sleep ends on the first millisecond tick at or after its
@@ -47,23 +47,10 @@ type InstronSample = (u64, f64, [f64; 5]);
 /// `samples` samples at 100 Hz with [`TRICKY`] values, and an exchange. Returns the samples.
 fn write_instron(path: &Path, samples: u64) -> Vec<InstronSample> {
     let definition = Instron::builtin_definition().unwrap();
-    let info = InstrumentInfo {
-        name: "instron".into(),
-        channels: definition
-            .telemetry
-            .channels
-            .iter()
-            .map(|c| (c.name.clone(), c.unit.clone()))
-            .collect(),
-        rate: 100.0,
-    };
+    let info = crate::lab::recording::instrument_info("instron", &definition, 100.0);
     let run = RunInfo {
         metadata: Vec::new(),
-        attachments: vec![Attachment {
-            name: "instruments/instron-5800.toml".into(),
-            media_type: "application/toml".into(),
-            data: definition.text.clone().into_bytes(),
-        }],
+        attachments: vec![crate::lab::recording::definition_attachment(&definition)],
     };
     let rec = Recorder::create(RecordOptions::new(path), run, &[info]).unwrap();
     rec.command(0, 0, 1, 0.0, "CROS:SPE?");
