@@ -5,6 +5,7 @@
 //! - [`mass`]: exact mass properties of sphere unions, and body templates;
 //! - [`material`], [`restitution`], [`contact`]: materials, pair coefficients and the
 //!   contact law;
+//! - [`contact_list`]: the touching contacts of a world at one instant, with their forces;
 //! - [`wall`]: planes, disks, cylinders and mould halves with prescribed motion;
 //! - [`world`]: the state (bodies, spheres, walls, contacts, clock);
 //! - [`neighbor`]: cell grid and Verlet list with tangential history;
@@ -15,6 +16,7 @@
 //! - [`error`]: how a blow-up is reported.
 
 pub mod contact;
+pub mod contact_list;
 pub mod error;
 pub mod mass;
 pub mod material;
@@ -28,6 +30,7 @@ pub mod timestep;
 pub mod wall;
 pub mod world;
 
+pub use contact_list::{contact_list, ContactInfo, ContactPartner};
 pub use error::BlowUp;
 pub use material::{Material, MaterialId, MaterialSet, PairCoeffs};
 pub use pipeline::{EngineStats, Pipeline};

@@ -30,7 +30,7 @@ use super::world::{arm_of, World};
 
 const BODY_CHUNK: usize = 512;
 /// Friction coefficient used for pinned walls (never slides; finite so that `mu * 0 = 0`).
-const PINNED_FRICTION: Real = 1.0e30;
+pub(crate) const PINNED_FRICTION: Real = 1.0e30;
 
 /// The higher sphere's share of a pair contact: force on it and torque about its centre.
 #[derive(Clone, Copy, Debug, Default)]

@@ -8,10 +8,13 @@ use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use crate::dem::{WallShape, World};
+use crate::dem::{contact_list, ContactPartner, WallShape, World};
 use crate::lab::bench::{Bench, BenchObserver, Completion, InstrumentId, RequestId};
 use crate::math::Real;
-use crate::record::{LogLevel, ParticleSnapshot, Recorder, StatsRecord, WallSnapshot};
+use crate::record::{
+    ContactSnapshot, LogLevel, ParticleSnapshot, Recorder, StatsRecord, TemplateSnapshot,
+    WallSnapshot,
+};
 use crate::twin::TwinEvent;
 
 /// The bench's observer during a procedure: forwards everything to the recording and keeps
@@ -393,6 +396,41 @@ pub(crate) fn snapshot(world: &World) -> ParticleSnapshot {
                 origin: v3(&w.origin),
                 active: w.active,
                 force: v3(&w.force),
+            })
+            .collect(),
+        body_template: b.template.iter().map(|t| t.0).collect(),
+        templates: world
+            .templates
+            .iter()
+            .map(|t| TemplateSnapshot {
+                name: t.name.clone(),
+                spheres: t
+                    .spheres
+                    .iter()
+                    .map(|s| [s.centre.x, s.centre.y, s.centre.z, s.radius])
+                    .collect(),
+                volume: t.volume,
+                mass: t.mass,
+            })
+            .collect(),
+        contacts: contact_list(world)
+            .iter()
+            .map(|c| {
+                let (other, other_sphere) = match c.partner {
+                    ContactPartner::Sphere { body, sphere } => (body, Some(sphere)),
+                    ContactPartner::Wall { wall } => (wall, None),
+                };
+                ContactSnapshot {
+                    body: c.body,
+                    sphere: c.sphere,
+                    other,
+                    other_sphere,
+                    point: v3(&c.point),
+                    normal: v3(&c.normal),
+                    overlap: c.overlap,
+                    normal_force: c.normal_force,
+                    tangential_force: v3(&c.tangential_force),
+                }
             })
             .collect(),
     }

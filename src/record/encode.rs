@@ -9,7 +9,7 @@
 use serde::ser::{SerializeMap, SerializeSeq};
 use serde::{Serialize, Serializer};
 
-use super::payload::{LogLevel, ParticleSnapshot, StatsRecord, WallSnapshot};
+use super::payload::{ContactSnapshot, LogLevel, ParticleSnapshot, StatsRecord, WallSnapshot};
 use super::schema::{FRAME_ID, PARTICLES_ENTITY};
 
 /// Simulation time [s] as MCAP log time [ns], rounded to the nearest nanosecond. Negative
@@ -426,10 +426,37 @@ pub(crate) fn particles(out: &mut Vec<u8>, log_time_ns: u64, snap: &ParticleSnap
 }
 
 #[derive(Serialize)]
+struct Template<'a> {
+    name: &'a str,
+    spheres: &'a [[f64; 4]],
+    volume: f64,
+    mass: f64,
+}
+
+struct TemplateList<'a>(&'a [super::payload::TemplateSnapshot]);
+
+impl Serialize for TemplateList<'_> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut seq = s.serialize_seq(Some(self.0.len()))?;
+        for t in self.0 {
+            seq.serialize_element(&Template {
+                name: &t.name,
+                spheres: &t.spheres,
+                volume: t.volume,
+                mass: t.mass,
+            })?;
+        }
+        seq.end()
+    }
+}
+
+#[derive(Serialize)]
 struct Bodies<'a> {
     time: f64,
     positions: &'a [[f64; 3]],
     orientations: &'a [[f64; 4]],
+    template: &'a [u32],
+    templates: TemplateList<'a>,
 }
 
 /// `/dem/bodies`.
@@ -440,6 +467,61 @@ pub(crate) fn bodies(out: &mut Vec<u8>, time: f64, snap: &ParticleSnapshot) {
             time,
             positions: &snap.body_positions,
             orientations: &snap.body_orientations,
+            template: &snap.body_template,
+            templates: TemplateList(&snap.templates),
+        },
+    );
+}
+
+/// A column of the contact list: `f` maps a contact to one JSON value.
+struct Column<'a, T: Serialize, F: Fn(&ContactSnapshot) -> T>(&'a [ContactSnapshot], F);
+
+impl<T: Serialize, F: Fn(&ContactSnapshot) -> T> Serialize for Column<'_, T, F> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut seq = s.serialize_seq(Some(self.0.len()))?;
+        for c in self.0 {
+            seq.serialize_element(&(self.1)(c))?;
+        }
+        seq.end()
+    }
+}
+
+type Field<T> = fn(&ContactSnapshot) -> T;
+
+#[derive(Serialize)]
+struct Contacts<'a> {
+    time: f64,
+    count: usize,
+    body: Column<'a, u32, Field<u32>>,
+    sphere: Column<'a, u32, Field<u32>>,
+    other: Column<'a, u32, Field<u32>>,
+    other_sphere: Column<'a, i64, Field<i64>>,
+    point: Column<'a, [f64; 3], Field<[f64; 3]>>,
+    normal: Column<'a, [f64; 3], Field<[f64; 3]>>,
+    overlap: Column<'a, f64, Field<f64>>,
+    normal_force: Column<'a, f64, Field<f64>>,
+    tangential_force: Column<'a, [f64; 3], Field<[f64; 3]>>,
+}
+
+/// `/dem/contacts`: the contact list as columns (one array per field, one entry per
+/// contact; `other_sphere` is -1 for a wall contact, whose `other` is then the wall's index
+/// in `/dem/walls`), a third of the size of a list of objects.
+pub(crate) fn contacts(out: &mut Vec<u8>, time: f64, snap: &ParticleSnapshot) {
+    let c = &snap.contacts;
+    write(
+        out,
+        &Contacts {
+            time,
+            count: c.len(),
+            body: Column(c, |c| c.body),
+            sphere: Column(c, |c| c.sphere),
+            other: Column(c, |c| c.other),
+            other_sphere: Column(c, |c| c.other_sphere.map_or(-1, i64::from)),
+            point: Column(c, |c| c.point),
+            normal: Column(c, |c| c.normal),
+            overlap: Column(c, |c| c.overlap),
+            normal_force: Column(c, |c| c.normal_force),
+            tangential_force: Column(c, |c| c.tangential_force),
         },
     );
 }
@@ -491,6 +573,7 @@ pub(crate) fn walls(out: &mut Vec<u8>, time: f64, snap: &ParticleSnapshot) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::record::payload::TemplateSnapshot;
     use serde_json::{json, Value};
 
     fn parse(out: &[u8]) -> Value {
@@ -573,7 +656,46 @@ mod tests {
             body: vec![0, 0, 1],
             body_positions: vec![[0.0, 0.001, 0.01], [0.0, 0.0, 0.0]],
             body_orientations: vec![[0.0, 0.0, 0.6, 0.8], [0.0, 0.0, 0.0, 1.0]],
+            body_template: vec![1, 0],
+            templates: vec![
+                TemplateSnapshot {
+                    name: "sphere".into(),
+                    spheres: vec![[0.0, 0.0, 0.0, 0.001]],
+                    volume: 4.19e-9,
+                    mass: 4.9e-6,
+                },
+                TemplateSnapshot {
+                    name: "pair".into(),
+                    spheres: vec![[0.0, -0.001, 0.0, 0.001], [0.0, 0.001, 0.0, 0.0015]],
+                    volume: 1.8e-8,
+                    mass: 2.1e-5,
+                },
+            ],
             walls: vec![],
+            contacts: vec![
+                ContactSnapshot {
+                    body: 0,
+                    sphere: 1,
+                    other: 1,
+                    other_sphere: Some(0),
+                    point: [0.0, 0.001, 0.005],
+                    normal: [0.0, 0.0, -1.0],
+                    overlap: 1e-6,
+                    normal_force: 0.25,
+                    tangential_force: [0.01, 0.0, 0.0],
+                },
+                ContactSnapshot {
+                    body: 1,
+                    sphere: 0,
+                    other: 3,
+                    other_sphere: None,
+                    point: [0.0, 0.0, -0.001],
+                    normal: [0.0, 0.0, -1.0],
+                    overlap: 2e-6,
+                    normal_force: 0.5,
+                    tangential_force: [0.0; 3],
+                },
+            ],
         };
         let mut out = Vec::new();
         particles(&mut out, 1_500_000_000, &snap);
@@ -607,6 +729,22 @@ mod tests {
         let v = parse(&out);
         assert_eq!(v["orientations"][0], json!([0.0, 0.0, 0.6, 0.8]));
         assert_eq!(v["positions"][0], json!([0.0, 0.001, 0.01]));
+        assert_eq!(v["template"], json!([1, 0]));
+        assert_eq!(v["templates"][1]["name"], "pair");
+        assert_eq!(
+            v["templates"][1]["spheres"][1],
+            json!([0.0, 0.001, 0.0, 0.0015])
+        );
+        contacts(&mut out, 1.5, &snap);
+        let v = parse(&out);
+        assert_eq!(v["count"], 2);
+        assert_eq!(v["body"], json!([0, 1]));
+        assert_eq!(v["sphere"], json!([1, 0]));
+        assert_eq!(v["other"], json!([1, 3]));
+        assert_eq!(v["other_sphere"], json!([0, -1]), "-1 marks a wall");
+        assert_eq!(v["normal_force"], json!([0.25, 0.5]));
+        assert_eq!(v["point"][0], json!([0.0, 0.001, 0.005]));
+        assert_eq!(v["tangential_force"][0], json!([0.01, 0.0, 0.0]));
     }
 
     #[test]

@@ -109,7 +109,9 @@ pub(crate) mod testing;
 pub use encode::{body_color, ns_to_seconds, seconds_to_ns};
 pub use error::RecordError;
 pub use options::{Attachment, InstrumentInfo, MetadataRecord, RecordOptions, RunInfo};
-pub use payload::{LogLevel, ParticleSnapshot, StatsRecord, WallSnapshot};
+pub use payload::{
+    ContactSnapshot, LogLevel, ParticleSnapshot, StatsRecord, TemplateSnapshot, WallSnapshot,
+};
 pub use read::{
     attachments, info, messages, metadata, AttachmentInfo, ChannelInfo, Messages, RecordedMessage,
     RecordingInfo,

@@ -67,7 +67,7 @@ pub struct StatsRecord {
 }
 
 /// The particles (and walls) at one instant, for `/dem/particles` (a Foxglove scene),
-/// `/dem/bodies` and `/dem/walls`.
+/// `/dem/bodies`, `/dem/walls` and `/dem/contacts`.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct ParticleSnapshot {
     /// Sphere centres [m].
@@ -80,8 +80,51 @@ pub struct ParticleSnapshot {
     pub body_positions: Vec<[f64; 3]>,
     /// Body orientations as unit quaternions (x, y, z, w) [-], one per body.
     pub body_orientations: Vec<[f64; 4]>,
+    /// Index of each body's template in `templates`, one per body (empty: not recorded).
+    pub body_template: Vec<u32>,
+    /// The body templates (shapes) the bodies are made from.
+    pub templates: Vec<TemplateSnapshot>,
     /// The walls.
     pub walls: Vec<WallSnapshot>,
+    /// The touching contacts, each with its force.
+    pub contacts: Vec<ContactSnapshot>,
+}
+
+/// A body template (a particle shape) in a [`ParticleSnapshot`].
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TemplateSnapshot {
+    /// The shape's name, e.g. `z`, `rod`.
+    pub name: String,
+    /// Spheres in the body frame (centre of mass at the origin, principal axes): centre x,
+    /// y, z and radius [m].
+    pub spheres: Vec<[f64; 4]>,
+    /// Volume of the union of the spheres [m^3].
+    pub volume: f64,
+    /// Mass [kg].
+    pub mass: f64,
+}
+
+/// One touching contact in a [`ParticleSnapshot`].
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ContactSnapshot {
+    /// The first body's index.
+    pub body: u32,
+    /// The first sphere's index within its body.
+    pub sphere: u32,
+    /// The other body's index, or for a wall contact the wall's index in `walls`.
+    pub other: u32,
+    /// The other sphere's index within its body; `None` for a wall contact.
+    pub other_sphere: Option<u32>,
+    /// Contact point [m].
+    pub point: [f64; 3],
+    /// Unit normal from the first sphere towards the other side [-].
+    pub normal: [f64; 3],
+    /// Overlap [m].
+    pub overlap: f64,
+    /// Normal force [N] (>= 0, pushing the first sphere along `-normal`).
+    pub normal_force: f64,
+    /// Tangential force on the first sphere [N].
+    pub tangential_force: [f64; 3],
 }
 
 /// One wall in a [`ParticleSnapshot`].

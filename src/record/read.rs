@@ -514,7 +514,7 @@ mod tests {
         let path = dir.file("a.mcap");
         write_small(&path, false, 30);
         let all: Vec<_> = messages(&path, None).unwrap().map(Result::unwrap).collect();
-        assert_eq!(all.len(), 30 + 2 + 1 + 3);
+        assert_eq!(all.len(), 30 + 2 + 1 + 4);
         let samples: Vec<_> = messages(&path, Some(&["/press/telemetry"]))
             .unwrap()
             .map(Result::unwrap)

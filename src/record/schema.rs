@@ -23,6 +23,8 @@ pub const PARTICLES_TOPIC: &str = "/dem/particles";
 pub const BODIES_TOPIC: &str = "/dem/bodies";
 /// Topic of the walls (`granlab.Walls`).
 pub const WALLS_TOPIC: &str = "/dem/walls";
+/// Topic of the contact lists of DEM snapshots.
+pub const CONTACTS_TOPIC: &str = "/dem/contacts";
 /// Topic of the procedure's marks (`granlab.Mark`): the moments a procedure names.
 pub const MARK_TOPIC: &str = "/procedure/mark";
 /// Name of the metadata record a procedure writes about itself: `name`, `time_scale` (1
@@ -291,6 +293,16 @@ pub(crate) fn stats_schema() -> SchemaDef {
 /// `/dem/bodies`.
 pub(crate) fn bodies_schema() -> SchemaDef {
     let name = "granlab.Bodies";
+    let template = object(
+        "granlab.Template",
+        "A body template (particle shape)",
+        json!({
+            "name": {"type": "string", "description": "shape name"},
+            "spheres": {"type": "array", "items": vector(4, "sphere centre x, y, z in the body frame and radius [m]")},
+            "volume": real("volume of the union of the spheres [m^3]"),
+            "mass": real("mass [kg]"),
+        }),
+    );
     def(
         name,
         object(
@@ -300,6 +312,37 @@ pub(crate) fn bodies_schema() -> SchemaDef {
                 "time": time_field(),
                 "positions": {"type": "array", "items": vector(3, "centre of mass [m]"), "description": "one per body"},
                 "orientations": {"type": "array", "items": vector(4, "unit quaternion x, y, z, w [-]"), "description": "one per body"},
+                "template": {"type": "array", "items": {"type": "integer", "minimum": 0}, "description": "index of each body's template in templates, one per body"},
+                "templates": {"type": "array", "items": template, "description": "the particle shapes"},
+            }),
+        ),
+    )
+}
+
+/// `/dem/contacts`.
+pub(crate) fn contacts_schema() -> SchemaDef {
+    let name = "granlab.Contacts";
+    let ints = |d: &str| json!({"type": "array", "items": {"type": "integer"}, "description": d});
+    let reals = |d: &str| json!({"type": "array", "items": real(d)});
+    let vectors = |d: &str| json!({"type": "array", "items": vector(3, d)});
+    def(
+        name,
+        object(
+            name,
+            "The touching contacts at one instant, as columns: entry k of every array \
+             describes contact k",
+            json!({
+                "time": time_field(),
+                "count": count("contacts (the length of every array)"),
+                "body": ints("first body's index"),
+                "sphere": ints("first sphere's index within its body"),
+                "other": ints("other body's index, or for a wall contact the wall's index in /dem/walls"),
+                "other_sphere": ints("other sphere's index within its body; -1 for a wall contact"),
+                "point": vectors("contact point [m]"),
+                "normal": vectors("unit normal from the first sphere towards the other side [-]"),
+                "overlap": reals("overlap [m]"),
+                "normal_force": reals("normal force [N], pushing the first sphere along -normal"),
+                "tangential_force": vectors("tangential force on the first sphere [N]"),
             }),
         ),
     )
@@ -430,7 +473,26 @@ pub(crate) fn particles_metadata() -> BTreeMap<String, String> {
 
 /// Channel metadata of `/dem/bodies`.
 pub(crate) fn bodies_metadata() -> BTreeMap<String, String> {
-    units([("time", "s"), ("positions", "m"), ("orientations", "1")])
+    units([
+        ("time", "s"),
+        ("positions", "m"),
+        ("orientations", "1"),
+        ("templates.spheres", "m"),
+        ("templates.volume", "m^3"),
+        ("templates.mass", "kg"),
+    ])
+}
+
+/// Channel metadata of `/dem/contacts`.
+pub(crate) fn contacts_metadata() -> BTreeMap<String, String> {
+    units([
+        ("time", "s"),
+        ("point", "m"),
+        ("normal", "1"),
+        ("overlap", "m"),
+        ("normal_force", "N"),
+        ("tangential_force", "N"),
+    ])
 }
 
 /// Channel metadata of `/dem/walls`.
@@ -489,6 +551,7 @@ mod tests {
             stats_schema(),
             bodies_schema(),
             walls_schema(),
+            contacts_schema(),
             log_schema(),
             scene_update_schema(),
         ] {

@@ -100,6 +100,7 @@ pub(super) struct Channels {
     particles: u16,
     bodies: u16,
     walls: u16,
+    contacts: u16,
     /// Topic of each channel id.
     topics: BTreeMap<u16, String>,
 }
@@ -181,6 +182,12 @@ impl Channels {
             schema::WALLS_TOPIC.into(),
             schema::walls_metadata(),
         )?;
+        let contacts = add(
+            w,
+            schema::contacts_schema(),
+            schema::CONTACTS_TOPIC.into(),
+            schema::contacts_metadata(),
+        )?;
         Ok(Channels {
             instruments: list,
             log,
@@ -189,6 +196,7 @@ impl Channels {
             particles,
             bodies,
             walls,
+            contacts,
             topics,
         })
     }
@@ -463,6 +471,19 @@ impl Sink {
                         )
                     });
                 }
+                let (nb, nt) = (s.body_positions.len(), s.templates.len());
+                if !s.body_template.is_empty()
+                    && (s.body_template.len() != nb
+                        || s.body_template.iter().any(|&k| k as usize >= nt))
+                {
+                    let k = s.body_template.len();
+                    self.reject(|| {
+                        format!(
+                            "snapshot at t = {time} s has {k} body templates for {nb} bodies, \
+                             some not among its {nt} templates"
+                        )
+                    });
+                }
                 let t = seconds_to_ns(time);
                 encode::particles(&mut self.buf, t, s);
                 self.emit(self.channels.particles, t);
@@ -470,6 +491,8 @@ impl Sink {
                 self.emit(self.channels.bodies, t);
                 encode::walls(&mut self.buf, time, s);
                 self.emit(self.channels.walls, t);
+                encode::contacts(&mut self.buf, time, s);
+                self.emit(self.channels.contacts, t);
             }
             Op::Flush(_) | Op::Finish => {}
         }

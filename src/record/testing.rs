@@ -70,7 +70,7 @@ pub(crate) fn write_small(path: &Path, compression: bool, samples: u64) -> Recor
             body: vec![0],
             body_positions: vec![[0.0, 0.0, 0.001]],
             body_orientations: vec![[0.0, 0.0, 0.0, 1.0]],
-            walls: vec![],
+            ..ParticleSnapshot::default()
         },
     );
     rec.finish().unwrap()

@@ -391,11 +391,16 @@ mod tests {
         assert_eq!(s.messages["/door/telemetry"], 0);
         assert_eq!(s.messages["/log"], 1);
         assert_eq!(s.messages["/procedure/mark"], 0);
-        for t in ["/dem/particles", "/dem/bodies", "/dem/walls"] {
+        for t in [
+            "/dem/particles",
+            "/dem/bodies",
+            "/dem/walls",
+            "/dem/contacts",
+        ] {
             assert_eq!(s.messages[t], 1, "{t}");
         }
-        assert_eq!(s.messages.len(), 2 * 5 + 6);
-        assert_eq!(s.total_messages, 50 + 2 + 1 + 3);
+        assert_eq!(s.messages.len(), 2 * 5 + 7);
+        assert_eq!(s.total_messages, 50 + 2 + 1 + 4);
         assert_eq!((s.start, s.end), (0.0, 0.5));
         assert_eq!(s.rejected, 0);
         assert_eq!(s.bytes, std::fs::metadata(&path).unwrap().len());
@@ -403,7 +408,7 @@ mod tests {
         assert!(i.finished);
         assert_eq!(i.messages, s.total_messages);
         assert_eq!(i.metadata.last().unwrap().0, schema::END_METADATA);
-        assert_eq!(i.metadata.last().unwrap().1["messages"], "56");
+        assert_eq!(i.metadata.last().unwrap().1["messages"], "57");
     }
 
     #[test]

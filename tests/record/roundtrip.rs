@@ -8,8 +8,8 @@
 use std::collections::BTreeMap;
 
 use granlab::record::{
-    self, seconds_to_ns, Attachment, InstrumentInfo, LogLevel, ParticleSnapshot, RecordOptions,
-    Recorder, RunInfo, StatsRecord, WallSnapshot,
+    self, seconds_to_ns, Attachment, ContactSnapshot, InstrumentInfo, LogLevel, ParticleSnapshot,
+    RecordOptions, Recorder, RunInfo, StatsRecord, TemplateSnapshot, WallSnapshot,
 };
 use serde_json::{json, Value};
 
@@ -96,6 +96,24 @@ fn snapshot(t: f64) -> ParticleSnapshot {
                 force: [0.0; 3],
             },
         ],
+        body_template: vec![0, 0],
+        templates: vec![TemplateSnapshot {
+            name: "pair".into(),
+            spheres: vec![[-0.0005, 0.0, 0.0, 0.0005], [0.0005, 0.0, 0.0, 0.0005]],
+            volume: 5.2e-10,
+            mass: 6.1e-7,
+        }],
+        contacts: vec![ContactSnapshot {
+            body: 0,
+            sphere: 1,
+            other: 0,
+            other_sphere: None,
+            point: [0.001, t * 0.01, 0.0015],
+            normal: [0.0, 0.0, -1.0],
+            overlap: 1e-6,
+            normal_force: 0.12 + t,
+            tangential_force: [0.0; 3],
+        }],
     }
 }
 
@@ -232,7 +250,12 @@ fn expected_counts() -> BTreeMap<String, u64> {
     m.insert("/log".into(), 5);
     m.insert("/procedure/mark".into(), 3);
     m.insert("/dem/stats".into(), 200);
-    for t in ["/dem/particles", "/dem/bodies", "/dem/walls"] {
+    for t in [
+        "/dem/particles",
+        "/dem/bodies",
+        "/dem/walls",
+        "/dem/contacts",
+    ] {
         m.insert(t.into(), 3);
     }
     m
@@ -327,6 +350,21 @@ fn check_contents(path: &std::path::Path) {
         assert_eq!(got, s.body_orientations);
         let got: Vec<[f64; 3]> = serde_json::from_value(v["positions"].clone()).unwrap();
         assert_eq!(got, s.body_positions);
+        assert_eq!(v["template"], json!([0, 0]));
+        let got: Vec<[f64; 4]> =
+            serde_json::from_value(v["templates"][0]["spheres"].clone()).unwrap();
+        assert_eq!(got, s.templates[0].spheres);
+    }
+    for (n, (_, v)) in on(&all, "/dem/contacts").into_iter().enumerate() {
+        let s = snapshot(n as f64);
+        assert_eq!(v["count"], 1);
+        assert_eq!(v["other_sphere"], json!([-1]));
+        let got: Vec<[f64; 3]> = serde_json::from_value(v["point"].clone()).unwrap();
+        assert_eq!(got[0], s.contacts[0].point);
+        assert_eq!(
+            v["normal_force"][0].as_f64(),
+            Some(s.contacts[0].normal_force)
+        );
     }
     let (t, scene) = on(&all, "/dem/particles").remove(2);
     assert_eq!(t, 2_000_000_000);
