@@ -1,0 +1,33 @@
+//! Fits and distributions computed from a run or a recording: pure functions, no I/O.
+//!
+//! Readers of recordings fill the plain input types here (samples as `f64` slices, contacts as
+//! [`ContactRecord`], bodies as quaternions and template indices); everything below only
+//! computes, deterministically (no hash-map iteration order reaches an output). Units are SI.
+//!
+//! - [`error`]: [`AnalysisError`], why an analysis could not be computed;
+//! - [`fit`]: least-squares quadratic and linear fits (centred, scaled, QR) with r², rms
+//!   residual and standard errors;
+//! - [`histogram`]: weighted histograms (linear or log bins), density and fractions, with
+//!   out-of-range weight kept apart;
+//! - [`tensor`]: second-moment (fabric / orientation) tensors and their Rothenburg-Bathurst
+//!   anisotropy;
+//! - [`geometry`]: a template's backbone axis, plane normal and arc coordinate per sphere;
+//! - [`orientation`]: |cos θ| of a body axis to the vertical, P(cos θ), P(θ), P(Ω), the nematic
+//!   order S and the orientation tensor;
+pub mod error;
+pub mod fit;
+pub mod geometry;
+pub mod histogram;
+pub mod orientation;
+pub mod tensor;
+pub use error::AnalysisError;
+pub use fit::{linear_fit, quadratic_fit, FitStats, LinearFit, QuadraticFit};
+pub use geometry::{
+    arc_coordinate, arc_order, backbone_axis, plane_normal, shape_family, ShapeFamily,
+};
+pub use histogram::Histogram;
+pub use orientation::{
+    axis_polar_cosines, nematic_order, orientation_tensor, p_cos_theta, p_theta,
+    rotation_from_xyzw, world_axes,
+};
+pub use tensor::{fabric_tensor, FabricTensor};
