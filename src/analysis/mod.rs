@@ -14,14 +14,35 @@
 //! - [`geometry`]: a template's backbone axis, plane normal and arc coordinate per sphere;
 //! - [`orientation`]: |cos θ| of a body axis to the vertical, P(cos θ), P(θ), P(Ω), the nematic
 //!   order S and the orientation tensor;
+//! - [`contact`]: [`ContactRecord`], one contact of a snapshot;
+//! - [`contact_directions`](mod@contact_directions): contact-normal direction histograms (by count and by force) and
+//!   the fabric tensors;
+//! - [`force_distribution`]: P(f), f = F_n / ⟨F_n⟩, and the weak-force fraction and share;
+//! - [`contact_locations`]: contacts per sphere of the clump and along the arc coordinate;
+//! - [`coordination`]: coordination number per sphere pair and per body pair;
+//! - [`clusters`](mod@clusters): connected components through contacts (pull test: the hook's cluster);
+pub mod clusters;
+pub mod contact;
+pub mod contact_directions;
+pub mod contact_locations;
+pub mod coordination;
 pub mod error;
 pub mod fit;
+pub mod force_distribution;
 pub mod geometry;
 pub mod histogram;
 pub mod orientation;
 pub mod tensor;
+pub use clusters::{cluster_containing, clusters};
+pub use contact::{ContactOther, ContactRecord};
+pub use contact_directions::{contact_directions, ContactDirections};
+pub use contact_locations::{contacts_per_sphere, SphereContactCounts};
+pub use coordination::{coordination_number, Coordination};
 pub use error::AnalysisError;
 pub use fit::{linear_fit, quadratic_fit, FitStats, LinearFit, QuadraticFit};
+pub use force_distribution::{
+    contact_normal_forces, normal_force_distribution, ForceBinning, ForceDistribution,
+};
 pub use geometry::{
     arc_coordinate, arc_order, backbone_axis, plane_normal, shape_family, ShapeFamily,
 };
