@@ -21,6 +21,7 @@
 //! - [`contact_locations`]: contacts per sphere of the clump and along the arc coordinate;
 //! - [`coordination`]: coordination number per sphere pair and per body pair;
 //! - [`clusters`](mod@clusters): connected components through contacts (pull test: the hook's cluster);
+//! - [`packing`]: packing fraction of an upright cylinder, by sphere and by solid volume;
 pub mod clusters;
 pub mod contact;
 pub mod contact_directions;
@@ -32,6 +33,7 @@ pub mod force_distribution;
 pub mod geometry;
 pub mod histogram;
 pub mod orientation;
+pub mod packing;
 pub mod tensor;
 pub use clusters::{cluster_containing, clusters};
 pub use contact::{ContactOther, ContactRecord};
@@ -50,5 +52,9 @@ pub use histogram::Histogram;
 pub use orientation::{
     axis_polar_cosines, nematic_order, orientation_tensor, p_cos_theta, p_theta,
     rotation_from_xyzw, world_axes,
+};
+pub use packing::{
+    packing_fraction, solid_volume, sphere_volume_in_cylinder, PackedBody, PackingFraction,
+    PackingTemplate,
 };
 pub use tensor::{fabric_tensor, FabricTensor};
