@@ -22,6 +22,12 @@
 //! - [`coordination`]: coordination number per sphere pair and per body pair;
 //! - [`clusters`](mod@clusters): connected components through contacts (pull test: the hook's cluster);
 //! - [`packing`]: packing fraction of an upright cylinder, by sphere and by solid volume;
+//! - [`stress_strain`]: loading part of a compression curve, quadratic fit, peak;
+//! - [`bending`]: 3-point bending contact, peak, failure and initial slope;
+//! - [`vibration`]: ramp level at failure and measured peak acceleration;
+//! - [`trials`]: summaries over trials, mean curves on a common grid, ordered grouping.
+
+pub mod bending;
 pub mod clusters;
 pub mod contact;
 pub mod contact_directions;
@@ -34,7 +40,12 @@ pub mod geometry;
 pub mod histogram;
 pub mod orientation;
 pub mod packing;
+pub mod stress_strain;
 pub mod tensor;
+pub mod trials;
+pub mod vibration;
+
+pub use bending::{analyse_bending, BendingAnalysis, BendingOptions, FailurePoint};
 pub use clusters::{cluster_containing, clusters};
 pub use contact::{ContactOther, ContactRecord};
 pub use contact_directions::{contact_directions, ContactDirections};
@@ -57,4 +68,7 @@ pub use packing::{
     packing_fraction, solid_volume, sphere_volume_in_cylinder, PackedBody, PackingFraction,
     PackingTemplate,
 };
+pub use stress_strain::{analyse_stress_strain, StressStrain, StressStrainOptions};
 pub use tensor::{fabric_tensor, FabricTensor};
+pub use trials::{group_by_key, mean_curve, summarize, MeanCurve, Summary};
+pub use vibration::{peak_acceleration_g, PeakAcceleration, RampSchedule, STANDARD_GRAVITY};
