@@ -13,6 +13,7 @@ pub mod info;
 pub mod instruments;
 pub mod recover;
 pub mod replay;
+pub mod report;
 pub mod rerun;
 pub mod run;
 pub mod serve;
@@ -53,6 +54,9 @@ pub enum Command {
     /// Re-serve a recording's telemetry and replies on the twins' TCP ports at the recorded
     /// timing (or faster or slower, from an offset, filtered by topic).
     Replay(replay::ReplayArgs),
+    /// Analyse recordings of `granlab run` and write CSV, SVG and PNG figures, and an HTML
+    /// page (trials averaged per shape and pre-strain).
+    Report(report::ReportArgs),
 }
 
 /// How a subcommand failed, which decides the exit code.
@@ -119,6 +123,7 @@ pub fn main() -> ExitCode {
         Command::Recover(args) => recover::run(&args),
         Command::Validate(args) => validate::run(&args),
         Command::Replay(args) => replay::run(&args),
+        Command::Report(args) => report::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
