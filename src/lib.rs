@@ -5,6 +5,7 @@ pub mod math;
 pub mod procedure;
 pub mod protocol;
 pub mod record;
+pub mod report;
 pub mod scene;
 pub mod twin;
 pub mod units;
