@@ -61,6 +61,8 @@ pub struct Rose {
 
 /// Spacing of the angle spokes [deg].
 const SPOKE_DEG: u32 = 30;
+/// Direction along which the ring values are written [deg].
+const RING_LABEL_DEG: f64 = 80.0;
 /// Largest angular step of the polygon approximating a wedge's arc [rad] (2 deg).
 const ARC_STEP: f64 = PI / 90.0;
 
@@ -158,10 +160,12 @@ impl Rose {
         for k in 1..=(rings as usize) {
             let r = radius * k as f64 / rings;
             out.circle(cx, cy, r, grid);
+            // Along 80 deg: between spokes, clear of the "90°" label.
+            let (lx, ly) = at(RING_LABEL_DEG.to_radians(), r);
             let label = ticks::format_tick(k as f64 * step, step);
             out.text(
-                cx + 3.0,
-                cy - r - 3.0,
+                lx + 2.0,
+                ly - 2.0,
                 10.0,
                 Anchor::Start,
                 &label,
@@ -175,7 +179,7 @@ impl Rose {
             let (lx, ly) = at(theta, radius + 12.0);
             let anchor = match deg {
                 90 | 270 => Anchor::Middle,
-                d if d < 90 || d > 270 => Anchor::Start,
+                d if !(90..=270).contains(&d) => Anchor::Start,
                 _ => Anchor::End,
             };
             out.text(lx, ly + 4.0, 11.0, anchor, &format!("{deg}°"), ink);
