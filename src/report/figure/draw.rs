@@ -88,6 +88,68 @@ fn runs(s: &Series, xs: &Scale, ys: &Scale) -> Vec<Vec<(f64, f64)>> {
     out
 }
 
+/// Most samples taken along one line segment for [`data_pixels`].
+const MAX_SEGMENT_SAMPLES: usize = 100;
+
+/// Pixel positions along what `s` draws (points, ends of bars and bands, samples every
+/// ~8 px along lines), for keeping the legend off the data.
+pub(crate) fn data_pixels(s: &Series, xs: &Scale, ys: &Scale) -> Vec<(f64, f64)> {
+    let mut out = Vec::new();
+    let along = |run: &[(f64, f64)], out: &mut Vec<(f64, f64)>| {
+        out.extend_from_slice(run);
+        for pair in run.windows(2) {
+            let ((x0, y0), (x1, y1)) = (pair[0], pair[1]);
+            let len = (x1 - x0).hypot(y1 - y0);
+            let n = ((len / 8.0) as usize).min(MAX_SEGMENT_SAMPLES);
+            for k in 1..n {
+                let t = k as f64 / n as f64;
+                out.push((x0 + t * (x1 - x0), y0 + t * (y1 - y0)));
+            }
+        }
+    };
+    match s.style {
+        Style::Line | Style::LinePoints | Style::Points | Style::Markers => {
+            for run in runs(s, xs, ys) {
+                if s.style == Style::Points || s.style == Style::Markers {
+                    out.extend(run);
+                } else {
+                    along(&run, &mut out);
+                }
+            }
+        }
+        Style::ErrorBars => {
+            for i in 0..s.point_count() {
+                for y in [
+                    Some(s.y[i]),
+                    s.y_low.get(i).copied(),
+                    s.y_high.get(i).copied(),
+                ] {
+                    out.extend(y.and_then(|y| point(xs, ys, s.x[i], y)));
+                }
+            }
+        }
+        Style::Band => {
+            for i in 0..s.point_count() {
+                for y in [s.y_low[i], s.y_high[i]] {
+                    out.extend(point(xs, ys, s.x[i], y));
+                }
+            }
+        }
+        Style::Steps | Style::Bars => {
+            let base = ys.map_clamped(0.0);
+            for i in 0..s.bin_count() {
+                if let Some((a, b, h)) = bin(s, i, xs, ys) {
+                    along(&[(a, base), (a, h), (b, h), (b, base)], &mut out);
+                    if s.style == Style::Bars {
+                        along(&[(0.5 * (a + b), base), (0.5 * (a + b), h)], &mut out);
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
 fn line(w: &mut SvgWriter, s: &Series, color: &str, xs: &Scale, ys: &Scale) {
     w.path(
         &polyline_data(&runs(s, xs, ys), false),

@@ -2,7 +2,7 @@
 //! as SVG and rendered to PNG from that same SVG.
 
 use super::axis::{Axis, Scale};
-use super::draw::draw_series;
+use super::draw::{data_pixels, draw_series};
 use super::legend::{draw_legend, Legend};
 use super::palette;
 use super::png::{self, FigureError};
@@ -67,7 +67,7 @@ pub struct Figure {
     pub series: Vec<Series>,
     /// Small text lines under the plot, e.g. fit results.
     pub notes: Vec<String>,
-    /// Where the legend goes (default: [`Legend::TopRight`]).
+    /// Where the legend goes (default: [`Legend::Auto`]).
     pub legend: Legend,
     /// Image width [px] (default: 720), clamped to [`SIZE_LIMITS`].
     pub width: u32,
@@ -268,7 +268,16 @@ impl Figure {
             .zip(&colors)
             .map(|(s, &c)| (s, palette::color(c)))
             .collect();
-        draw_legend(&mut out, &entries, self.legend, (left, top, right, bottom));
+        let data: Vec<(f64, f64)> = if self.legend == Legend::Auto {
+            self.series
+                .iter()
+                .flat_map(|s| data_pixels(s, &xs, &ys))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let area = (left, top, right, bottom);
+        draw_legend(&mut out, &entries, self.legend, area, &data);
         for (i, note) in self.notes.iter().enumerate() {
             let y = bottom + 44.0 + NOTE_ROW * (i as f64 + 1.0);
             out.text(left, y, NOTE_FONT, Anchor::Start, note, &text);

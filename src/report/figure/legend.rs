@@ -7,8 +7,11 @@ use super::svg::{text_width, Anchor, SvgWriter};
 /// Where the legend box sits inside the plot area.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Legend {
-    /// Upper right corner (the default).
+    /// The corner that covers the fewest data (the default; ties go to the upper
+    /// right, then upper left, lower right, lower left).
     #[default]
+    Auto,
+    /// Upper right corner.
     TopRight,
     /// Upper left corner.
     TopLeft,
@@ -28,12 +31,14 @@ const ROW: f64 = 16.0;
 const PAD: f64 = 6.0;
 
 /// Draws the legend for `entries` (series and their colours; unlabelled ones are
-/// skipped) inside the plot area `(left, top, right, bottom)` [px].
+/// skipped) inside the plot area `(left, top, right, bottom)` [px]; `data` are pixel
+/// positions along the drawn data, for [`Legend::Auto`].
 pub(crate) fn draw_legend(
     w: &mut SvgWriter,
     entries: &[(&Series, &str)],
     at: Legend,
     (left, top, right, bottom): (f64, f64, f64, f64),
+    data: &[(f64, f64)],
 ) {
     let rows: Vec<&(&Series, &str)> = entries
         .iter()
@@ -48,14 +53,40 @@ pub(crate) fn draw_legend(
         .fold(0.0, f64::max);
     let box_w = PAD + 24.0 + PAD + text_w + PAD;
     let box_h = rows.len() as f64 * ROW + PAD;
-    let x = match at {
-        Legend::TopLeft | Legend::BottomLeft => left + PAD,
-        _ => right - PAD - box_w,
+    let place = |at: Legend| {
+        let x = match at {
+            Legend::TopLeft | Legend::BottomLeft => left + PAD,
+            _ => right - PAD - box_w,
+        };
+        let y = match at {
+            Legend::BottomLeft | Legend::BottomRight => bottom - PAD - box_h,
+            _ => top + PAD,
+        };
+        (x, y)
     };
-    let y = match at {
-        Legend::BottomLeft | Legend::BottomRight => bottom - PAD - box_h,
-        _ => top + PAD,
+    let at = if at == Legend::Auto {
+        let covered = |corner: Legend| {
+            let (x, y) = place(corner);
+            let inside = |&&(px, py): &&(f64, f64)| {
+                px >= x - PAD && px <= x + box_w + PAD && py >= y - PAD && py <= y + box_h + PAD
+            };
+            data.iter().filter(inside).count()
+        };
+        let corners = [
+            Legend::TopRight,
+            Legend::TopLeft,
+            Legend::BottomRight,
+            Legend::BottomLeft,
+        ];
+        // min_by_key keeps the first of equal minima: the documented tie order.
+        corners
+            .into_iter()
+            .min_by_key(|&c| covered(c))
+            .unwrap_or(Legend::TopRight)
+    } else {
+        at
     };
+    let (x, y) = place(at);
     w.rect(
         x,
         y,

@@ -47,4 +47,4 @@ pub use png::FigureError;
 pub use rose::{Rose, RoseSpan};
 pub use series::{Series, Style};
 pub use svg::escape;
-pub use ticks::{format_tick, linear_ticks, log_ticks, nice_step};
+pub use ticks::{format_tick, linear_step, linear_ticks, log_ticks, nice_step};

@@ -146,6 +146,35 @@ fn legend_lists_labelled_series_only() {
 }
 
 #[test]
+fn auto_legend_avoids_the_data() {
+    // A curve rising to the upper right: the legend goes to the upper left.
+    let mut fig = unit_figure();
+    fig.push(Series::line(
+        "rising",
+        vec![0.0, 0.5, 1.0],
+        vec![0.0, 0.9, 1.0],
+    ));
+    let x_of_box = |svg: &str| -> f64 {
+        let line = svg
+            .lines()
+            .find(|l| l.contains("fill-opacity=\"0.85\""))
+            .expect("legend box");
+        let x = line
+            .split("x=\"")
+            .nth(1)
+            .unwrap()
+            .split('"')
+            .next()
+            .unwrap();
+        x.parse().unwrap()
+    };
+    let left = fig.layout().left;
+    assert!(x_of_box(&fig.to_svg()) < left + 20.0);
+    fig.legend = Legend::TopRight;
+    assert!(x_of_box(&fig.to_svg()) > left + 200.0);
+}
+
+#[test]
 fn log_axis_has_decade_labels() {
     let mut fig = Figure::new(
         "",
