@@ -11,7 +11,7 @@
 //! non-positive values are skipped on log axes, mismatched lengths use the common part,
 //! empty and constant data get a sensible range. Output is deterministic: the same
 //! figure gives the same SVG bytes and the same PNG pixels, whatever fonts the machine
-//! has. Only [`Figure::to_png`] can fail.
+//! has. Only the PNG methods ([`Figure::to_png`] and its kin) return a `Result`.
 //!
 //! ```
 //! use granlab::report::figure::{Axis, Figure, Series};
