@@ -12,6 +12,8 @@
 //!   file checked by the official Python reader and an independent walk of the format; and
 //!   validated against their protocol's timing (`granlab validate`).
 //! - [`replay`]: `granlab replay` run as a user runs it, with a viewer and a client over TCP.
+//! - [`report`]: `granlab report` on constructed recordings with known answers and on a
+//!   real run.
 
 mod clients;
 mod physics;
@@ -19,4 +21,5 @@ mod procedure;
 mod protocol;
 mod record;
 mod replay;
+mod report;
 mod twins;

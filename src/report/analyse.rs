@@ -222,7 +222,11 @@ pub fn analyse(run: &Run) -> RunAnalysis {
 
 /// Telemetry of `instrument` between the marks `test_start` and `test_end` (to the end of
 /// the recording without `test_end`): the named columns.
-fn test_window<const N: usize>(run: &Run, instrument: &str, names: [&str; N]) -> Option<[Vec<Real>; N]> {
+fn test_window<const N: usize>(
+    run: &Run,
+    instrument: &str,
+    names: [&str; N],
+) -> Option<[Vec<Real>; N]> {
     let start = run.mark("test_start")?.time;
     let end = run.mark("test_end").map_or(Real::INFINITY, |m| m.time);
     let t = run.telemetry.get(instrument)?;
@@ -293,7 +297,7 @@ fn column(run: &Run, rig: &RigParams, a: &mut RunAnalysis) {
         radius: rig.mould_radius,
         height,
     };
-    let mut fraction = |instant: &str, s: &Snapshot, height: Real, a: &mut RunAnalysis| {
+    let fraction = |instant: &str, s: &Snapshot, height: Real, a: &mut RunAnalysis| {
         if !s.has_templates() {
             a.notes.push(format!(
                 "packing fraction {instant}: the snapshot at t = {:.3} s has no body templates",
@@ -315,8 +319,18 @@ fn column(run: &Run, rig: &RigParams, a: &mut RunAnalysis) {
     if let Some(m) = run.mark("pour") {
         if let (Some(s), Some(h)) = (run.snapshot_after(m.time), m.number("height_mm")) {
             if let Some(p) = fraction("as poured", s, h * 1e-3, a) {
-                a.push("packing_poured_spheres", p.spheres, "1", "packing fraction as poured, of the spheres' volume");
-                a.push("packing_poured_solid", p.solid, "1", "packing fraction as poured, of the real particle's volume");
+                a.push(
+                    "packing_poured_spheres",
+                    p.spheres,
+                    "1",
+                    "packing fraction as poured, of the spheres' volume",
+                );
+                a.push(
+                    "packing_poured_solid",
+                    p.solid,
+                    "1",
+                    "packing fraction as poured, of the real particle's volume",
+                );
             }
         }
     }
@@ -326,8 +340,18 @@ fn column(run: &Run, rig: &RigParams, a: &mut RunAnalysis) {
             match top {
                 Some(h) if h > 0.0 => {
                     if let Some(p) = fraction("pre-strained", s, h, a) {
-                        a.push("packing_prestrained_spheres", p.spheres, "1", "packing fraction at the pre-strain, of the spheres' volume");
-                        a.push("packing_prestrained_solid", p.solid, "1", "packing fraction at the pre-strain, of the real particle's volume");
+                        a.push(
+                            "packing_prestrained_spheres",
+                            p.spheres,
+                            "1",
+                            "packing fraction at the pre-strain, of the spheres' volume",
+                        );
+                        a.push(
+                            "packing_prestrained_solid",
+                            p.solid,
+                            "1",
+                            "packing fraction at the pre-strain, of the real particle's volume",
+                        );
                     }
                 }
                 _ => a
@@ -338,7 +362,12 @@ fn column(run: &Run, rig: &RigParams, a: &mut RunAnalysis) {
     }
     if let Some(m) = run.mark("unmould") {
         if let Some(lost) = m.number("lost") {
-            a.push("lost_instrument", lost, "1", "particles lost at un-moulding (the clamshell's MEAS:LOST?)");
+            a.push(
+                "lost_instrument",
+                lost,
+                "1",
+                "particles lost at un-moulding (the clamshell's MEAS:LOST?)",
+            );
         }
         // The same count made here from the first snapshot after the mark.
         if let Some(s) = run.snapshot_after(m.time) {
@@ -351,7 +380,12 @@ fn column(run: &Run, rig: &RigParams, a: &mut RunAnalysis) {
             a.push("lost_snapshot", lost as Real, "1", "bodies centred beyond the mould radius + margin after un-moulding (from the snapshot)");
         }
         if let Some(standing) = m.values.get("standing").and_then(|v| v.as_bool()) {
-            a.push("standing", Real::from(u8::from(standing)), "1", "1 when the column still touched the platen after un-moulding");
+            a.push(
+                "standing",
+                Real::from(u8::from(standing)),
+                "1",
+                "1 when the column still touched the platen after un-moulding",
+            );
         }
     }
 }
@@ -385,9 +419,13 @@ fn structures(run: &Run, a: &mut RunAnalysis) {
         instants.push(("end of test", m.time));
     }
     for (name, t) in instants {
-        let Some(s) = run.snapshot_at(t) else { continue };
+        let Some(s) = run.snapshot_at(t) else {
+            continue;
+        };
         if !s.has_templates() {
-            a.notes.push(format!("structure {name}: the snapshot has no body templates"));
+            a.notes.push(format!(
+                "structure {name}: the snapshot has no body templates"
+            ));
             continue;
         }
         a.structures.push(structure(name, s, &mut a.notes));
@@ -400,7 +438,12 @@ pub fn structure(instant: &str, s: &Snapshot, notes: &mut Vec<String>) -> Struct
     let centres: Vec<Vec<Vector>> = s
         .templates
         .iter()
-        .map(|t| t.spheres.iter().map(|x| Vector::new(x[0], x[1], x[2])).collect())
+        .map(|t| {
+            t.spheres
+                .iter()
+                .map(|x| Vector::new(x[0], x[1], x[2]))
+                .collect()
+        })
         .collect();
     let axes: Vec<Option<Vector>> = s
         .templates
@@ -483,21 +526,51 @@ pub fn structure(instant: &str, s: &Snapshot, notes: &mut Vec<String>) -> Struct
 
 fn compression(run: &Run, a: &mut RunAnalysis) {
     let Some([strain, stress]) = test_window(run, "instron", ["strain", "stress"]) else {
-        a.notes
-            .push("compression: no test in the recording (no test_start mark or Instron telemetry)".into());
+        a.notes.push(
+            "compression: no test in the recording (no test_start mark or Instron telemetry)"
+                .into(),
+        );
         return;
     };
-    let (ks, kp) = (to_si(run, "instron", "strain"), to_si(run, "instron", "stress"));
+    let (ks, kp) = (
+        to_si(run, "instron", "strain"),
+        to_si(run, "instron", "stress"),
+    );
     let strain: Vec<Real> = strain.iter().map(|v| v * ks).collect();
     let stress: Vec<Real> = stress.iter().map(|v| v * kp).collect();
     match analyse_stress_strain(&strain, &stress, StressStrainOptions::default()) {
         Ok(r) => {
-            a.push("initial_stiffness", r.initial_stiffness(), "Pa", "c1 of the quadratic fit sigma = c0 + c1 eps + c2 eps^2 for eps <= 0.05");
-            a.push("stiffening", r.stiffening(), "Pa", "c2 of the quadratic fit (strain-stiffening coefficient)");
+            a.push(
+                "initial_stiffness",
+                r.initial_stiffness(),
+                "Pa",
+                "c1 of the quadratic fit sigma = c0 + c1 eps + c2 eps^2 for eps <= 0.05",
+            );
+            a.push(
+                "stiffening",
+                r.stiffening(),
+                "Pa",
+                "c2 of the quadratic fit (strain-stiffening coefficient)",
+            );
             a.push("fit_intercept", r.fit.c0, "Pa", "c0 of the quadratic fit");
-            a.push("fit_r_squared", r.fit.stats.r_squared, "1", "r^2 of the quadratic fit");
-            a.push("peak_stress", r.peak_stress, "Pa", "largest stress in the test");
-            a.push("peak_stress_strain", r.peak_strain, "1", "strain at the largest stress");
+            a.push(
+                "fit_r_squared",
+                r.fit.stats.r_squared,
+                "1",
+                "r^2 of the quadratic fit",
+            );
+            a.push(
+                "peak_stress",
+                r.peak_stress,
+                "Pa",
+                "largest stress in the test",
+            );
+            a.push(
+                "peak_stress_strain",
+                r.peak_strain,
+                "1",
+                "strain at the largest stress",
+            );
             a.compression = Some(r);
         }
         Err(e) => a.notes.push(format!("compression: {e}")),
@@ -519,13 +592,33 @@ fn bending(run: &Run, a: &mut RunAnalysis) {
     };
     match analyse_bending(&ext, &load, options) {
         Ok(b) => {
-            a.push("bending_peak_force", b.peak_force, "N", "peak indenter force");
-            a.push("bending_peak_indentation", b.peak_indentation, "m", "indentation at the peak");
+            a.push(
+                "bending_peak_force",
+                b.peak_force,
+                "N",
+                "peak indenter force",
+            );
+            a.push(
+                "bending_peak_indentation",
+                b.peak_indentation,
+                "m",
+                "indentation at the peak",
+            );
             if let Some(f) = &b.failure {
-                a.push("bending_failure_indentation", f.indentation, "m", "indentation where the load dropped to zero after the peak");
+                a.push(
+                    "bending_failure_indentation",
+                    f.indentation,
+                    "m",
+                    "indentation where the load dropped to zero after the peak",
+                );
             }
             if let Some(s) = &b.initial_slope {
-                a.push("bending_initial_slope", s.c1, "N/m", "slope of the linear rise (up to 30 % of the peak)");
+                a.push(
+                    "bending_initial_slope",
+                    s.c1,
+                    "N/m",
+                    "slope of the linear rise (up to 30 % of the peak)",
+                );
             }
             a.bending = Some(b);
         }
@@ -569,23 +662,46 @@ fn vibration(run: &Run, a: &mut RunAnalysis) {
     if let (true, Some(k)) = (failed, failure_k) {
         v.failure_time = Some(t[k]);
         v.level_g = Some(level[k]);
-        let a_si: Vec<Real> = acc.iter().map(|x| x * to_si(run, "shaker", "acceleration")).collect();
+        let a_si: Vec<Real> = acc
+            .iter()
+            .map(|x| x * to_si(run, "shaker", "acceleration"))
+            .collect();
         match peak_acceleration_g(&t, &a_si, t[k], frequency) {
             Ok(p) => v.measured_g = Some(p.fitted_g.unwrap_or(p.peak_g)),
             Err(e) => a.notes.push(format!("vibration: measured peak: {e}")),
         }
     }
     if let Some(g) = v.failure_g {
-        a.push("failure_gamma", g, "g", "Gamma at failure (the shaker's MEAS:FAIL?)");
+        a.push(
+            "failure_gamma",
+            g,
+            "g",
+            "Gamma at failure (the shaker's MEAS:FAIL?)",
+        );
     }
     if let Some(g) = v.level_g {
-        a.push("failure_level", g, "g", "the level in effect at failure (telemetry)");
+        a.push(
+            "failure_level",
+            g,
+            "g",
+            "the level in effect at failure (telemetry)",
+        );
     }
     if let Some(g) = v.measured_g {
-        a.push("failure_measured", g, "g", "measured peak acceleration over the last period before failure");
+        a.push(
+            "failure_measured",
+            g,
+            "g",
+            "measured peak acceleration over the last period before failure",
+        );
     }
     if let Some(t) = v.failure_time {
-        a.push("failure_time", t, "s", "time of failure (last sample with contact)");
+        a.push(
+            "failure_time",
+            t,
+            "s",
+            "time of failure (last sample with contact)",
+        );
     }
     a.vibration = Some(v);
 }
@@ -623,7 +739,11 @@ fn pull(run: &Run, a: &mut RunAnalysis) {
     if let Some([ext, load]) = test_window(run, "instron", ["extension", "load"]) {
         let k = to_si(run, "instron", "extension");
         p.curve = ext.iter().zip(&load).map(|(e, l)| (e * k, *l)).collect();
-        let peak = load.iter().copied().filter(|x| x.is_finite()).fold(Real::NAN, Real::max);
+        let peak = load
+            .iter()
+            .copied()
+            .filter(|x| x.is_finite())
+            .fold(Real::NAN, Real::max);
         a.push("pull_peak_load", peak, "N", "peak load on the wire");
     }
     // The cluster: bodies centred above the bed top + 2 mm (the procedure's criterion)
@@ -644,12 +764,18 @@ fn pull(run: &Run, a: &mut RunAnalysis) {
                 Err(e) => a.notes.push(format!("pull: cluster: {e}")),
             }
         }
-        _ => a
-            .notes
-            .push("pull: the cluster needs a snapshot after the pour and one with contacts at the end".into()),
+        _ => a.notes.push(
+            "pull: the cluster needs a snapshot after the pour and one with contacts at the end"
+                .into(),
+        ),
     }
     if let Some(n) = p.lifted {
-        a.push("pull_lifted", n as Real, "1", "bodies centred above the bed at the end (hook included)");
+        a.push(
+            "pull_lifted",
+            n as Real,
+            "1",
+            "bodies centred above the bed at the end (hook included)",
+        );
     }
     if let Some(n) = p.cluster {
         a.push("pull_cluster", n as Real, "1", "largest entangled cluster lifted: bodies above the bed connected to the hook (hook included)");

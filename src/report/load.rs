@@ -202,18 +202,18 @@ impl Run {
 /// Reads the recording at `path`.
 pub fn load(path: &Path) -> Result<Run, LoadError> {
     let meta = record::metadata(path)?;
-    let get = |name: &str| {
-        meta.iter()
-            .find(|(n, _)| n == name)
-            .map(|(_, m)| m.clone())
-    };
+    let get = |name: &str| meta.iter().find(|(n, _)| n == name).map(|(_, m)| m.clone());
     let procedure = get("procedure")
         .and_then(|m| m.get("name").cloned())
         .ok_or_else(|| LoadError::NotAProcedureRun { path: path.into() })?;
     let info = record::info(path)?;
     let mut telemetry = BTreeMap::new();
     for c in &info.channels {
-        if let Some(name) = c.topic.strip_prefix('/').and_then(|t| t.strip_suffix("/telemetry")) {
+        if let Some(name) = c
+            .topic
+            .strip_prefix('/')
+            .and_then(|t| t.strip_suffix("/telemetry"))
+        {
             let channels = channel_order(&c.metadata);
             let units = channels
                 .iter()
@@ -254,7 +254,10 @@ pub fn load(path: &Path) -> Result<Run, LoadError> {
             what: what.to_string(),
         };
         let topic = m.topic.as_str();
-        if let Some(name) = topic.strip_prefix('/').and_then(|t| t.strip_suffix("/telemetry")) {
+        if let Some(name) = topic
+            .strip_prefix('/')
+            .and_then(|t| t.strip_suffix("/telemetry"))
+        {
             if let Some(t) = telemetry.get_mut(name) {
                 for (k, ch) in t.channels.iter().enumerate() {
                     let v = m.data.get(ch).and_then(Value::as_f64).unwrap_or(f64::NAN);

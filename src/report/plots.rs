@@ -2,7 +2,8 @@
 //! group (shape and pre-strain), every trial drawn thin and, where a group has several, its
 //! mean drawn over a band of one standard deviation.
 
-use crate::analysis::{mean_curve, monotone_part, summarize, Histogram};
+use crate::analysis::trials::monotone_part;
+use crate::analysis::{mean_curve, summarize, Histogram};
 use crate::math::Real;
 
 use super::analyse::{groups, RunAnalysis, Structure};
@@ -61,7 +62,13 @@ pub fn figures(runs: &[RunAnalysis]) -> Vec<(String, Vec<Named>)> {
         if let Some(f) = stress_strain(&list) {
             figs.push(named("stress_strain", "Stress against strain (counted from un-moulding); dashed: the quadratic fit for eps <= 0.05 of each trial.".into(), Plot::Figure(f)));
         }
-        if let Some(f) = by_eps0(&list, "initial_stiffness", "Initial stiffness against pre-strain", "initial stiffness c1 [kPa]", 1e-3) {
+        if let Some(f) = by_eps0(
+            &list,
+            "initial_stiffness",
+            "Initial stiffness against pre-strain",
+            "initial stiffness c1 [kPa]",
+            1e-3,
+        ) {
             figs.push(named("stiffness", "Initial stiffness (c1 of the quadratic fit) against eps0, mean and standard deviation over trials, per shape.".into(), Plot::Figure(f)));
         }
         if let Some(f) = bending(&list) {
@@ -70,18 +77,27 @@ pub fn figures(runs: &[RunAnalysis]) -> Vec<(String, Vec<Named>)> {
         if let Some(f) = vibration(&list) {
             figs.push(named("vibration", "Peak measured table acceleration per drive period (solid) and the schedule's level (dashed); markers: failure.".into(), Plot::Figure(f)));
         }
-        if let Some(f) = by_eps0(&list, "failure_gamma", "Gamma at failure against pre-strain", "Gamma at failure [g]", 1.0) {
+        if let Some(f) = by_eps0(
+            &list,
+            "failure_gamma",
+            "Gamma at failure against pre-strain",
+            "Gamma at failure [g]",
+            1.0,
+        ) {
             figs.push(named("failure_gamma", "Gamma at failure against eps0, mean and standard deviation over trials, per shape.".into(), Plot::Figure(f)));
         }
         if let Some(f) = pull(&list) {
-            figs.push(named("pull", "Load on the hook's wire against crosshead extension.".into(), Plot::Figure(f)));
+            figs.push(named(
+                "pull",
+                "Load on the hook's wire against crosshead extension.".into(),
+                Plot::Figure(f),
+            ));
         }
         for instant in instants(&list) {
             let tag = instant.replace([' ', '(', ')'], "_").replace("__", "_");
             let tag = tag.trim_matches('_');
-            let pick = |f: &dyn Fn(&Structure) -> Option<&Histogram>| {
-                hist_groups(&list, &instant, f)
-            };
+            let pick =
+                |f: &dyn Fn(&Structure) -> Option<&Histogram>| hist_groups(&list, &instant, f);
             if let Some(f) = hist_figure(
                 &format!("P(theta), {instant}"),
                 "|cos theta| of the backbone to the vertical [1]",
@@ -98,7 +114,13 @@ pub fn figures(runs: &[RunAnalysis]) -> Vec<(String, Vec<Named>)> {
                 pick(&|s| s.p_omega.as_ref()),
                 Some(1.0),
             ) {
-                figs.push(named(&format!("p_omega-{tag}"), format!("Distribution of the particle plane's normal (planar shapes), {instant}."), Plot::Figure(f)));
+                figs.push(named(
+                    &format!("p_omega-{tag}"),
+                    format!(
+                        "Distribution of the particle plane's normal (planar shapes), {instant}."
+                    ),
+                    Plot::Figure(f),
+                ));
             }
             if let Some(f) = hist_figure(
                 &format!("Contact-force directions, {instant}"),
@@ -163,7 +185,9 @@ fn curves(
                 let low: Vec<Real> = m.mean.iter().zip(&m.std).map(|(a, s)| a - s).collect();
                 let high: Vec<Real> = m.mean.iter().zip(&m.std).map(|(a, s)| a + s).collect();
                 fig.push(Series::band("", m.x.clone(), low, high).color(color));
-                fig.push(Series::line(format!("{group}: mean of {}", m.n), m.x, m.mean).color(color));
+                fig.push(
+                    Series::line(format!("{group}: mean of {}", m.n), m.x, m.mean).color(color),
+                );
             }
         }
     }
@@ -171,11 +195,18 @@ fn curves(
 }
 
 fn stress_strain(list: &Groups<'_>) -> Option<Figure> {
-    let mut fig = Figure::new("Uniaxial compression", Axis::new("strain [1]"), Axis::new("stress [kPa]"));
+    let mut fig = Figure::new(
+        "Uniaxial compression",
+        Axis::new("strain [1]"),
+        Axis::new("stress [kPa]"),
+    );
     fig.legend = Legend::TopLeft;
     let any = curves(&mut fig, list, |r| {
         let c = r.compression.as_ref()?;
-        Some((c.strain.clone(), c.stress.iter().map(|s| s * 1e-3).collect()))
+        Some((
+            c.strain.clone(),
+            c.stress.iter().map(|s| s * 1e-3).collect(),
+        ))
     });
     for (color, (group, runs)) in list.iter().enumerate() {
         for r in runs {
@@ -230,15 +261,26 @@ fn by_eps0(list: &Groups<'_>, key: &str, title: &str, y: &str, scale: Real) -> O
 }
 
 fn bending(list: &Groups<'_>) -> Option<Figure> {
-    let mut fig = Figure::new("Three-point bending", Axis::new("indentation [mm]"), Axis::new("force [N]"));
+    let mut fig = Figure::new(
+        "Three-point bending",
+        Axis::new("indentation [mm]"),
+        Axis::new("force [N]"),
+    );
     let any = curves(&mut fig, list, |r| {
         let b = r.bending.as_ref()?;
-        Some((b.indentation.iter().map(|d| d * 1e3).collect(), b.force.clone()))
+        Some((
+            b.indentation.iter().map(|d| d * 1e3).collect(),
+            b.force.clone(),
+        ))
     });
     for (color, (_, runs)) in list.iter().enumerate() {
         for r in runs {
             let Some(b) = &r.bending else { continue };
-            let (mut x, mut y, mut l) = (vec![b.peak_indentation * 1e3], vec![b.peak_force], vec!["peak".to_string()]);
+            let (mut x, mut y, mut l) = (
+                vec![b.peak_indentation * 1e3],
+                vec![b.peak_force],
+                vec!["peak".to_string()],
+            );
             if let Some(f) = &b.failure {
                 x.push(f.indentation * 1e3);
                 y.push(f.force);
@@ -261,7 +303,11 @@ fn bending(list: &Groups<'_>) -> Option<Figure> {
 }
 
 fn vibration(list: &Groups<'_>) -> Option<Figure> {
-    let mut fig = Figure::new("Vibration at a rising level", Axis::new("time [s]"), Axis::new("acceleration [g]"));
+    let mut fig = Figure::new(
+        "Vibration at a rising level",
+        Axis::new("time [s]"),
+        Axis::new("acceleration [g]"),
+    );
     fig.legend = Legend::TopLeft;
     let mut any = false;
     for (color, (group, runs)) in list.iter().enumerate() {
@@ -275,26 +321,53 @@ fn vibration(list: &Groups<'_>) -> Option<Figure> {
             let mut lx = Vec::new();
             let mut ly = Vec::new();
             for (i, &(t, l)) in v.levels.iter().enumerate() {
-                let next = v.levels.get(i + 1).map_or_else(|| v.envelope.last().map_or(t, |e| e.0), |n| n.0);
+                let next = v
+                    .levels
+                    .get(i + 1)
+                    .map_or_else(|| v.envelope.last().map_or(t, |e| e.0), |n| n.0);
                 lx.extend([t, next]);
                 ly.extend([l, l]);
             }
             fig.push(Series::line("", lx, ly).color(color).dashed());
             match (v.failure_time, v.failure_g) {
                 (Some(t), Some(g)) => {
-                    fig.push(Series::markers("", vec![t], vec![g], vec![format!("failure, {} g", show(g))]).color(color));
-                    fig.note(format!("{}: failure at Gamma = {} g, t = {} s", r.label, show(g), show(t)));
+                    fig.push(
+                        Series::markers(
+                            "",
+                            vec![t],
+                            vec![g],
+                            vec![format!("failure, {} g", show(g))],
+                        )
+                        .color(color),
+                    );
+                    fig.note(format!(
+                        "{}: failure at Gamma = {} g, t = {} s",
+                        r.label,
+                        show(g),
+                        show(t)
+                    ));
                 }
-                _ if v.survived => fig.note(format!("{}: no failure up to the schedule's maximum", r.label)),
-                _ => fig.note(format!("{}: the test did not end", r.label)),
-            };
+                _ if v.survived => {
+                    fig.note(format!(
+                        "{}: no failure up to the schedule's maximum",
+                        r.label
+                    ));
+                }
+                _ => {
+                    fig.note(format!("{}: the test did not end", r.label));
+                }
+            }
         }
     }
     any.then_some(fig)
 }
 
 fn pull(list: &Groups<'_>) -> Option<Figure> {
-    let mut fig = Figure::new("Pull test", Axis::new("extension [mm]"), Axis::new("load [N]"));
+    let mut fig = Figure::new(
+        "Pull test",
+        Axis::new("extension [mm]"),
+        Axis::new("load [N]"),
+    );
     let any = curves(&mut fig, list, |r| {
         let p = r.pull.as_ref()?;
         (!p.curve.is_empty()).then(|| p.curve.iter().map(|(e, l)| (e * 1e3, *l)).unzip())
@@ -360,7 +433,9 @@ fn hist_figure(
     let mut fig = Figure::new(title, Axis::new(x), Axis::new(y));
     let mut any = false;
     for (color, (group, hs)) in groups.iter().enumerate() {
-        let Some((edges, mean, std)) = mean_density(hs) else { continue };
+        let Some((edges, mean, std)) = mean_density(hs) else {
+            continue;
+        };
         any = true;
         if hs.len() > 1 {
             let centres: Vec<Real> = edges.windows(2).map(|w| 0.5 * (w[0] + w[1])).collect();
@@ -368,7 +443,11 @@ fn hist_figure(
             let hi = mean.iter().zip(&std).map(|(m, s)| m + s).collect();
             fig.push(Series::error_bars("", centres, mean.clone(), lo, hi).color(color));
         }
-        let label = if hs.len() > 1 { format!("{group} (mean of {})", hs.len()) } else { group.clone() };
+        let label = if hs.len() > 1 {
+            format!("{group} (mean of {})", hs.len())
+        } else {
+            group.clone()
+        };
         fig.push(Series::steps(label, edges, mean).color(color));
     }
     if let (true, Some(level)) = (any, reference) {
@@ -378,14 +457,24 @@ fn hist_figure(
             .map(|h| (h.lo(), h.hi()))
             .next()
             .unwrap_or((0.0, 1.0));
-        fig.push(Series::line("isotropic", vec![lo, hi], vec![level, level]).color(7).dashed());
+        fig.push(
+            Series::line("isotropic", vec![lo, hi], vec![level, level])
+                .color(6)
+                .dashed(),
+        );
     }
     any.then_some(fig)
 }
 
 fn p_f(list: &Groups<'_>, instant: &str) -> Option<Figure> {
     let groups = hist_groups(list, instant, &|s| s.forces.as_ref().map(|f| &f.histogram));
-    let mut fig = hist_figure(&format!("P(f), {instant}"), "f = F_n / mean(F_n) [1]", "P(f) [1]", groups, None)?;
+    let mut fig = hist_figure(
+        &format!("P(f), {instant}"),
+        "f = F_n / mean(F_n) [1]",
+        "P(f) [1]",
+        groups,
+        None,
+    )?;
     fig.y = Axis::new("P(f) [1]").log_scale();
     for (_, runs) in list {
         for r in runs {
@@ -419,10 +508,16 @@ fn locations(list: &Groups<'_>, instant: &str) -> Option<Figure> {
     let mut any = false;
     for (color, (group, runs)) in list.iter().enumerate() {
         for (k, r) in runs.iter().enumerate() {
-            let Some(s) = r.structures.iter().find(|s| s.instant == instant) else { continue };
+            let Some(s) = r.structures.iter().find(|s| s.instant == instant) else {
+                continue;
+            };
             for l in &s.locations {
                 let Some(arc) = &l.arc else { continue };
-                let label = if k == 0 { format!("{group} ({})", l.shape) } else { String::new() };
+                let label = if k == 0 {
+                    format!("{group} ({})", l.shape)
+                } else {
+                    String::new()
+                };
                 let (x, y): (Vec<Real>, Vec<Real>) = arc.iter().copied().unzip();
                 fig.push(Series::line_points(label, x, y).color(color));
                 any = true;
@@ -449,12 +544,18 @@ fn rose(list: &Groups<'_>, instant: &str) -> Option<Rose> {
             h.bin_of(phi.sin()).map_or(0.0, |b| density[b])
         })
         .collect();
-    let mut r = Rose::new(format!("Contact-force directions, {instant}: {group}"), bins, RoseSpan::Half)
-        .label("force-weighted density per solid angle [1] (isotropic: 1)");
+    let mut r = Rose::new(
+        format!("Contact-force directions, {instant}: {group}"),
+        bins,
+        RoseSpan::Half,
+    )
+    .label("force-weighted density per solid angle [1] (isotropic: 1)");
     r.notes.push(format!(
         "fabric anisotropy {} (count), {} (force-weighted)",
         show(d.fabric.anisotropy),
-        d.force_fabric.as_ref().map_or("-".into(), |t| show(t.anisotropy))
+        d.force_fabric
+            .as_ref()
+            .map_or("-".into(), |t| show(t.anisotropy))
     ));
     Some(r)
 }

@@ -68,7 +68,11 @@ pub fn num(v: Real) -> String {
 /// small), `-` for NaN.
 pub fn show(v: Real) -> String {
     if !v.is_finite() {
-        return if v.is_nan() { "-".into() } else { format!("{v}") };
+        return if v.is_nan() {
+            "-".into()
+        } else {
+            format!("{v}")
+        };
     }
     let a = v.abs();
     let mut s = String::new();

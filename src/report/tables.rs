@@ -21,19 +21,38 @@ pub fn tables(runs: &[RunAnalysis]) -> Vec<Table> {
         "structure.csv",
         "Structure at each instant: orientation order, contact fabric, forces, coordination",
         &[
-            "run", "group", "instant", "time [s]", "bodies", "nematic order S [1]",
-            "fabric anisotropy [1]", "force fabric anisotropy [1]", "contacts", "mean normal force [N]",
-            "weak fraction [1]", "weak force share [1]", "Z sphere pairs [1]", "Z body pairs [1]",
+            "run",
+            "group",
+            "instant",
+            "time [s]",
+            "bodies",
+            "nematic order S [1]",
+            "fabric anisotropy [1]",
+            "force fabric anisotropy [1]",
+            "contacts",
+            "mean normal force [N]",
+            "weak fraction [1]",
+            "weak force share [1]",
+            "Z sphere pairs [1]",
+            "Z body pairs [1]",
         ],
     );
     let mut p_theta = hist_table("p_theta.csv", "P(|cos theta|) of the backbone axis to the vertical (density over |cos theta|; isotropic = 1)", "|cos theta|");
-    let mut p_omega = hist_table("p_omega.csv", "P(|cos|) of the particle plane's normal to the vertical (planar shapes)", "|cos|");
+    let mut p_omega = hist_table(
+        "p_omega.csv",
+        "P(|cos|) of the particle plane's normal to the vertical (planar shapes)",
+        "|cos|",
+    );
     let mut directions = Table::new(
         "contact_directions.csv",
         "Contact-normal directions: density over |cos| of the angle to the vertical, by count and weighted by normal force",
         &["run", "group", "instant", "cos lo [1]", "cos hi [1]", "count density [1]", "force density [1]"],
     );
-    let mut p_f = hist_table("p_f.csv", "P(f) of the normal forces, f = F_n / mean(F_n)", "f");
+    let mut p_f = hist_table(
+        "p_f.csv",
+        "P(f) of the normal forces, f = F_n / mean(F_n)",
+        "f",
+    );
     let mut locations = Table::new(
         "contact_locations.csv",
         "Contacts per sphere of the particle (arc coordinate s from one arm tip, 0, to the other, 1)",
@@ -52,7 +71,13 @@ pub fn tables(runs: &[RunAnalysis]) -> Vec<Table> {
     let mut vib = Table::new(
         "vibration.csv",
         "Vibration: peak measured table acceleration per drive period, and the level",
-        &["run", "group", "time [s]", "peak acceleration [g]", "level [g]"],
+        &[
+            "run",
+            "group",
+            "time [s]",
+            "peak acceleration [g]",
+            "level [g]",
+        ],
     );
     let mut pull = Table::new(
         "pull.csv",
@@ -64,7 +89,12 @@ pub fn tables(runs: &[RunAnalysis]) -> Vec<Table> {
         let id = |instant: &str| vec![run.clone(), group.clone(), instant.to_string()];
         for (instant, p) in &r.packing {
             let mut row = id(instant);
-            row.extend([num(p.region_volume), num(p.spheres), num(p.solid), p.bodies_cut.to_string()]);
+            row.extend([
+                num(p.region_volume),
+                num(p.spheres),
+                num(p.solid),
+                p.bodies_cut.to_string(),
+            ]);
             packing.push(row);
         }
         for s in &r.structures {
@@ -77,7 +107,9 @@ pub fn tables(runs: &[RunAnalysis]) -> Vec<Table> {
                 s.bodies.to_string(),
                 num(s.nematic.unwrap_or(Real::NAN)),
                 num(d.map_or(Real::NAN, |d| d.fabric.anisotropy)),
-                num(d.and_then(|d| d.force_fabric.as_ref()).map_or(Real::NAN, |t| t.anisotropy)),
+                num(d
+                    .and_then(|d| d.force_fabric.as_ref())
+                    .map_or(Real::NAN, |t| t.anisotropy)),
                 f.map_or(String::new(), |f| f.n.to_string()),
                 num(f.map_or(Real::NAN, |f| f.mean_force)),
                 num(f.map_or(Real::NAN, |f| f.weak_fraction)),
@@ -150,7 +182,10 @@ pub fn tables(runs: &[RunAnalysis]) -> Vec<Table> {
             }
         }
     }
-    for t in [packing, structure, p_theta, p_omega, directions, p_f, locations, stress, bending, vib, pull] {
+    for t in [
+        packing, structure, p_theta, p_omega, directions, p_f, locations, stress, bending, vib,
+        pull,
+    ] {
         if !t.rows.is_empty() {
             out.push(t);
         }
@@ -172,7 +207,12 @@ fn hist_rows(t: &mut Table, id: Vec<String>, h: &Histogram) {
     let d = h.density();
     for k in 0..h.counts.len() {
         let mut row = id.clone();
-        row.extend([num(h.edges[k]), num(h.edges[k + 1]), num(d[k]), num(h.counts[k])]);
+        row.extend([
+            num(h.edges[k]),
+            num(h.edges[k + 1]),
+            num(d[k]),
+            num(h.counts[k]),
+        ]);
         t.push(row);
     }
 }
@@ -205,7 +245,10 @@ fn run_table(runs: &[RunAnalysis]) -> Table {
             r.seed.map_or(String::new(), num),
             status(r),
         ];
-        row.extend(keys.iter().map(|(k, _, _)| r.scalar(k).map_or(String::new(), num)));
+        row.extend(
+            keys.iter()
+                .map(|(k, _, _)| r.scalar(k).map_or(String::new(), num)),
+        );
         t.push(row);
     }
     t

@@ -57,10 +57,7 @@ pub fn analyse_files(paths: &[PathBuf]) -> Result<Vec<RunAnalysis>, ReportError>
     if paths.is_empty() {
         return Err(ReportError::NoInput);
     }
-    paths
-        .iter()
-        .map(|p| Ok(analyse(&load(p)?)))
-        .collect()
+    paths.iter().map(|p| Ok(analyse(&load(p)?))).collect()
 }
 
 /// Writes the report on the recordings at `paths` into `dir` (created if need be).
@@ -86,7 +83,10 @@ pub fn write_analyses(runs: &[RunAnalysis], dir: &Path) -> Result<ReportSummary,
                 stem: f.stem.clone(),
                 message: e.to_string(),
             })?;
-            files.push((dir.join(format!("{}.svg", f.stem)), f.plot.to_svg().into_bytes()));
+            files.push((
+                dir.join(format!("{}.svg", f.stem)),
+                f.plot.to_svg().into_bytes(),
+            ));
             files.push((dir.join(format!("{}.png", f.stem)), png));
         }
     }
