@@ -75,7 +75,7 @@ impl Clamshell {
             height: order.height,
         };
         let mut params = PourParams::new(order.count, order.seed);
-        params.max_tilt = self.rig.max_tilt;
+        params.max_tilt = order.tilt;
         // Placed in a scratch world first: the region lies above every sphere inside the
         // mould, so nothing there is an obstacle, and a pour that fails leaves the world as
         // it was.

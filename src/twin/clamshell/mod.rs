@@ -17,8 +17,10 @@
 //!
 //! **Pour.** `POUR:STARt` (mould CLOSED, no pour settling, fill below the mould's height)
 //! places `POUR:COUNt` particles of `POUR:SHAPe` at the same control tick, by seeded random
-//! sequential addition ([`crate::dem::pour::pour`], `POUR:SEED`, tilt limited by
-//! [`MouldRig::max_tilt`]) in the hopper region: a vertical cylinder of 0.999 R on the axis,
+//! sequential addition ([`crate::dem::pour::pour`], `POUR:SEED`; each particle turned by a
+//! random yaw about the vertical and tilted from lying flat by at most `POUR:TILT`, 0 to
+//! 90 deg, power-on [`MouldRig::max_tilt`]; 90 deg: uniformly random orientations, not a
+//! uniform tilt angle) in the hopper region: a vertical cylinder of 0.999 R on the axis,
 //! from the current fill height up by `POUR:HEIGht`. The region lies above every sphere in
 //! the mould, so placement is done in a scratch world and copied in: a pour that cannot be
 //! placed (region full, particle too large) leaves the world untouched, queues `-222` with

@@ -29,6 +29,7 @@ pub const SPEC: TwinSpec = TwinSpec {
         CommandSpec::value("pour.count", INTEGER),
         CommandSpec::value("pour.seed", INTEGER),
         CommandSpec::value("pour.height", &[number(Dimension::Length)]),
+        CommandSpec::value("pour.tilt", &[number(Dimension::Angle)]),
         CommandSpec::action("pour.start", &[]),
         CommandSpec::query("pour.state"),
         CommandSpec::query("measure.force"),
@@ -254,9 +255,10 @@ pub struct MouldRig {
     pub shapes: Vec<(String, TemplateId)>,
     /// Material of the poured particles.
     pub material: MaterialId,
-    /// Largest tilt of a poured particle from its template's orientation [rad]; `None`:
-    /// uniformly random orientations (default: 20 degrees, which keeps hooked shapes from
-    /// forming tall open cages as they land; see [`mod@crate::dem::pour`]).
+    /// Power-on `POUR:TILT` (also what `*RST` restores): the largest tilt of a poured
+    /// particle from its template's orientation (lying flat) [rad]; `None`: uniformly
+    /// random orientations (default: 20 degrees, which keeps hooked shapes from forming tall
+    /// open cages as they land; see [`mod@crate::dem::pour`]).
     pub max_tilt: Option<Real>,
     /// Mean kinetic energy per body below which a pour has settled [J] (default: 1e-9).
     pub settle_energy: Real,

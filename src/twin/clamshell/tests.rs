@@ -345,3 +345,79 @@ fn pours_that_cannot_be_placed_or_do_not_settle() {
         "{e}"
     );
 }
+
+/// The mould world with a second pourable shape, a dimer of two touching spheres of D / 2
+/// (4 mm long, in the tiny mould's hopper), under the keyword ROD; the template's long axis
+/// is x, so a dimer lying flat has both spheres at one height.
+fn lab_with_dimers() -> Lab {
+    let (mut world, mut rig) = mould_world();
+    let dimer = Shape::custom(
+        "dimer",
+        vec![
+            crate::dem::SphereSpec::new(vector(0.0, 0.0, 0.0), 0.25 * D),
+            crate::dem::SphereSpec::new(vector(0.5 * D, 0.0, 0.0), 0.25 * D),
+        ],
+    )
+    .unwrap();
+    let t = world.add_template(BodyTemplate::new(&dimer, 1000.0));
+    rig.shapes.push(("ROD".to_string(), t));
+    rig.check(&world).expect("the rig fits the world");
+    Lab::new(
+        world,
+        Clamshell::new(Clamshell::builtin_definition().unwrap(), rig),
+    )
+}
+
+/// Largest |sin| of a dimer's tilt from horizontal among the bodies from `from` on.
+fn steepest(w: &World, from: usize) -> Real {
+    let s = &w.spheres.position;
+    (from..w.bodies.len())
+        .map(|b| {
+            let first = w.bodies.first_sphere[b] as usize;
+            let (p, q) = (s[first], s[first + 1]);
+            ((q.z - p.z) / (q - p).norm()).abs()
+        })
+        .fold(0.0, Real::max)
+}
+
+#[test]
+fn pour_tilt_limits_the_orientations_of_a_pour() {
+    let mut lab = lab_with_dimers();
+    // Power-on: the rig's 20 degrees; the range 0 to 90 deg, 90 meaning any orientation.
+    assert_eq!(lab.ask("POUR:TILT?"), "20");
+    assert_eq!(lab.say("POUR:TILT 0;TILT?").as_deref(), Some("0"));
+    lab.say("POUR:TILT 91");
+    assert_eq!(
+        lab.error(),
+        "-222,\"Data out of range;POUR:TILT 91: <tilt> must be 0 to 90 deg\""
+    );
+    assert_eq!(lab.ask("POUR:TILT?"), "0");
+    assert_eq!(lab.say("POUR:TILT MAX;TILT?").as_deref(), Some("90"));
+    assert_eq!(
+        lab.say("POUR:TILT 0.5 RAD;TILT?").as_deref(),
+        Some("28.64788975654")
+    );
+    lab.say("*RST");
+    assert_eq!(lab.ask("POUR:TILT?"), "20");
+    assert_eq!(lab.error(), r#"0,"No error""#);
+    // Tilt 0: every dimer placed flat. The tilt is the one set when POUR:STARt was sent.
+    lab.say("POUR:SHAP ROD;COUN 20;SEED 3;HEIG 40;TILT 0;STAR;TILT 90");
+    lab.tick();
+    assert_eq!(lab.world.bodies.len(), 20);
+    assert!(steepest(&lab.world, 0) < 1e-12);
+    lab.wait("*OPC?", 5.0);
+    // 30 degrees: none steeper; 90: uniformly random, so some are.
+    lab.say("POUR:TILT 30;HEIG 40;STAR");
+    lab.tick();
+    let tilted = steepest(&lab.world, 20);
+    assert!(
+        tilted > 0.2 && tilted <= (30 as Real).to_radians().sin() + 1e-12,
+        "{tilted}"
+    );
+    lab.wait("*OPC?", 5.0);
+    lab.say("POUR:TILT 90;HEIG 40;STAR");
+    lab.tick();
+    let random = steepest(&lab.world, 40);
+    assert!(random > (60 as Real).to_radians().sin(), "{random}");
+    assert_eq!(lab.error(), r#"0,"No error""#);
+}

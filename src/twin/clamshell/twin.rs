@@ -17,6 +17,9 @@ pub(super) const TIME_EPS: Real = 1e-9;
 /// The hopper region's radius as a fraction of the mould's: just inside the wall.
 pub(super) const HOPPER_RADIUS: Real = 0.999;
 
+/// `POUR:TILT` at the top of its range, 90 deg [rad]: uniformly random orientations.
+pub(super) const FULL_TILT: Real = std::f64::consts::FRAC_PI_2;
+
 /// The mould's state (`MOULd:STATe?`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum MouldState {
@@ -122,6 +125,8 @@ pub(super) struct Order {
     pub(super) count: usize,
     pub(super) seed: u64,
     pub(super) height: Real,
+    /// Largest tilt [rad]; `None`: uniformly random orientations.
+    pub(super) tilt: Option<Real>,
     pub(super) before: PourState,
 }
 
@@ -144,6 +149,8 @@ pub struct Clamshell {
     pub(super) count: usize,
     pub(super) seed: u64,
     pub(super) hopper_height: Real,
+    /// `POUR:TILT` [rad]; `None` (90 deg): uniformly random orientations.
+    pub(super) tilt: Option<Real>,
     pub(super) rate: Real,
     pub(super) mould: MouldState,
     pub(super) opening: Real,
@@ -210,6 +217,7 @@ impl Clamshell {
             count: 0,
             seed: 0,
             hopper_height: 0.0,
+            tilt: None,
             rate,
             mould: MouldState::Closed,
             opening: 0.0,
@@ -239,6 +247,7 @@ impl Clamshell {
         self.count = self.cfg.count as usize;
         self.seed = self.cfg.seed as u64;
         self.hopper_height = self.cfg.hopper_height;
+        self.tilt = self.rig.max_tilt;
         self.rate = self.def.telemetry.rate;
     }
 
@@ -399,6 +408,7 @@ impl Clamshell {
             "pour.count" => self.count.to_string(),
             "pour.seed" => self.seed.to_string(),
             "pour.height" => self.wire(id, self.hopper_height),
+            "pour.tilt" => self.wire(id, self.tilt.unwrap_or(FULL_TILT)),
             "pour.state" => self.pour.keyword().to_string(),
             "measure.force" => fmt_number(self.force),
             "measure.count" => self.bodies.to_string(),
@@ -513,6 +523,12 @@ impl Twin for Clamshell {
             }
             "pour.seed" => self.seed = arg.map_or(self.seed as i64, |a| a.integer()).max(0) as u64,
             "pour.height" => self.hopper_height = arg.map_or(self.hopper_height, |a| a.number()),
+            "pour.tilt" => {
+                let tilt = arg.map_or(self.tilt.unwrap_or(FULL_TILT), |a| a.number());
+                // 90 deg (the range's top) is "any orientation": uniform on SO(3), not a
+                // uniform tilt angle, which would favour near-vertical backbones.
+                self.tilt = (tilt < FULL_TILT - 1e-9).then_some(tilt.max(0.0));
+            }
             "pour.start" => {
                 if self.mould != MouldState::Closed {
                     return Err(conflict(format!(
@@ -541,6 +557,7 @@ impl Twin for Clamshell {
                     count: self.count,
                     seed: self.seed,
                     height: self.hopper_height,
+                    tilt: self.tilt,
                     before: self.pour,
                 });
                 self.pour = PourState::Settling;
