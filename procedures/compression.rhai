@@ -15,6 +15,7 @@ fn params() {
         count: #{ value: 190, min: 1, max: 100000, doc: "particles poured" },
         layers: #{ value: 4, min: 1, max: 100, doc: "pours the count is split into" },
         seed: #{ value: 1, min: 0, max: 2000000, doc: "seed of the pours" },
+        tilt: #{ value: 20.0, min: 0.0, max: 90.0, doc: "largest tilt of a poured particle from lying flat [deg] (90: any orientation)" },
         eps0: #{ value: 0.03, min: 0.0, max: 0.3, doc: "pre-strain (fraction of the initial height)" },
         strain_end: #{ value: 10.0, min: 0.1, max: 50.0, doc: "strain at which compression ends [%], counted from the un-moulding" },
         speed: #{ value: 600.0, min: 0.001, max: 1000.0, doc: "crosshead speed [mm/min]" },
@@ -24,6 +25,7 @@ fn params() {
         stand: #{ value: 0.3, min: 0.0, max: 10.0, doc: "time the column stands free before the test [s]" },
         time_scale: #{ value: 120.0, min: 1.0, max: 1e6, doc: "speed / lab_speed (recorded for the validator)" },
         rig: #{ value: "small", choices: ["small", "full"], doc: "rig size" },
+        young: #{ value: 10.0, min: 1.0, max: 10000.0, doc: "Young's modulus of the grains [MPa]; the DEM step shrinks as 1/sqrt(E)" },
         trials: #{ value: 1, min: 1, max: 100, doc: "runs, seeds seed, seed + 1, ... (one recording each)" },
     }
 }

@@ -10,11 +10,13 @@ fn params() {
         count: #{ value: 120, min: 1, max: 100000, doc: "particles poured" },
         layers: #{ value: 2, min: 1, max: 100, doc: "pours the count is split into" },
         seed: #{ value: 1, min: 0, max: 2000000, doc: "seed of the pours" },
+        tilt: #{ value: 20.0, min: 0.0, max: 90.0, doc: "largest tilt of a poured particle from lying flat [deg] (90: any orientation)" },
         wire: #{ value: 200.0, min: 0.001, max: 1e6, doc: "the wire's stiffness [N/m]" },
         settle: #{ value: 0.1, min: 0.0, max: 10.0, doc: "time the hook settles into the bed [s]" },
         lift: #{ value: 30.0, min: 1.0, max: 500.0, doc: "how far the hook is pulled up [mm]" },
         speed: #{ value: 600.0, min: 0.001, max: 1000.0, doc: "crosshead speed [mm/min]" },
         rig: #{ value: "small", choices: ["small", "full"], doc: "rig size" },
+        young: #{ value: 10.0, min: 1.0, max: 10000.0, doc: "Young's modulus of the grains [MPa]; the DEM step shrinks as 1/sqrt(E)" },
         trials: #{ value: 1, min: 1, max: 100, doc: "runs, seeds seed, seed + 1, ... (one recording each)" },
     }
 }

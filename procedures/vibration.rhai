@@ -16,6 +16,7 @@ fn params() {
         count: #{ value: 190, min: 1, max: 100000, doc: "particles poured" },
         layers: #{ value: 4, min: 1, max: 100, doc: "pours the count is split into" },
         seed: #{ value: 1, min: 0, max: 2000000, doc: "seed of the pours" },
+        tilt: #{ value: 20.0, min: 0.0, max: 90.0, doc: "largest tilt of a poured particle from lying flat [deg] (90: any orientation)" },
         eps0: #{ value: 0.03, min: 0.0, max: 0.3, doc: "pre-strain (fraction of the initial height)" },
         speed: #{ value: 600.0, min: 0.001, max: 1000.0, doc: "crosshead speed while pre-straining [mm/min]" },
         touch_load: #{ value: 0.002, min: 0.0, max: 100.0, doc: "load that marks first contact with the packing [N]" },
@@ -29,6 +30,7 @@ fn params() {
         ramp: #{ value: 2.0, min: 0.5, max: 1000.0, doc: "cycles of each level change's ramp" },
         debounce: #{ value: 0.15, min: 0.001, max: 60.0, doc: "how long the top must be free to count as lost contact [s]: a few cycles, since a column that only bounces loses contact for part of every cycle" },
         rig: #{ value: "small", choices: ["small", "full"], doc: "rig size" },
+        young: #{ value: 10.0, min: 1.0, max: 10000.0, doc: "Young's modulus of the grains [MPa]; the DEM step shrinks as 1/sqrt(E)" },
         trials: #{ value: 1, min: 1, max: 100, doc: "runs, seeds seed, seed + 1, ... (one recording each)" },
     }
 }

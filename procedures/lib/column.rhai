@@ -4,6 +4,11 @@
 // then open and remove the mould and count the particles that fall off.
 //
 // Every function takes the procedure's PARAMS map; the keys it reads are listed with each.
+// Two parameters shape the packing: `tilt` (POUR:TILT, how far a poured particle may tilt
+// from lying flat; 90 = any orientation) and `young`, the grains' Young's modulus [MPa],
+// which the runner builds the rig with (the DEM step shrinks as 1/sqrt(E)). On the small rig
+// no setting tried makes a Z column that stands once the mould is gone (see
+// RigParams::small in src/lab/rig.rs): bending and vibration then stop after un-moulding.
 
 /// Ends the script unless the map `p` has every key in `keys`.
 fn require(p, keys) {
@@ -17,13 +22,14 @@ fn require(p, keys) {
 }
 
 /// Pours PARAMS.count particles of PARAMS.shape in PARAMS.layers pours (pour k seeded with
-/// 1000 PARAMS.seed + k), each into the space between the packing and the platen. Returns the
-/// fill height [mm].
+/// 1000 PARAMS.seed + k), each into the space between the packing and the platen, each
+/// particle tilted at most PARAMS.tilt [deg] from lying flat (90: any orientation). Returns
+/// the fill height [mm].
 fn pour(p) {
-    require(p, ["shape", "count", "layers", "seed"]);
+    require(p, ["shape", "count", "layers", "seed", "tilt"]);
     stage("pour");
     command("clamshell", "MOUL:CLOS");
-    command("clamshell", `POUR:SHAP ${p.shape}`);
+    command("clamshell", `POUR:SHAP ${p.shape};TILT ${p.tilt}`);
     let platen = query_num("instron", "CROS:POS?");
     let left = p.count;
     for k in 0..p.layers {

@@ -27,6 +27,9 @@ use crate::dem::{
 };
 use crate::math::{vector, Real};
 
+/// The control tick the DEM step must divide [s] (the bench's default control tick).
+const TICK: Real = 1e-3;
+
 /// The rig's dimensions and materials.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RigParams {
@@ -80,6 +83,20 @@ impl RigParams {
     /// A small rig for interactive runs and tests: a mould of 30 mm diameter and 60 mm
     /// height (aspect 2:1; a Z of d = 1.3 mm is 20.6 mm across, so no narrower), platen at
     /// 90 mm.
+    ///
+    /// A column of Z particles built on it does not stand once the mould is removed
+    /// (the shipped `column` procedure, 190 Z in 4 layers, seed 1, eps0 = 0.03): poured
+    /// nearly flat (`tilt` 20 deg, E = 10 MPa) it carries 0.03 N at eps0; poured at random
+    /// (`tilt` 90) it carries 0.40 N at 2.8 % with E = 10 MPa but overlaps past the 0.2 r
+    /// guard before 3 %, and with E = 30 MPa (`young` 30; 1.7 times the steps) it fills
+    /// the mould to 65 mm at a packing fraction of only ~0.10 (the SPEC's 5 cm columns hold
+    /// ~0.3) and carries 0.08 N at eps0, or 0.41 N after a 0.05 N seating load
+    /// (`touch_load`). Either way it presses on the mould twice as hard as on the platen
+    /// and spreads as the halves open, however slowly (at 10 mm/s the load is gone 0.4 mm
+    /// into the opening, the top has sunk 5 mm by 5 mm); eight thinner layers pack looser
+    /// still (0.014 N). The mould is 1.5 particle lengths across, against 2.4 in the lab's
+    /// 5 cm columns: too narrow for the particles to entangle. The full rig
+    /// ([`RigParams::default`]) keeps the lab's ratio.
     pub fn small() -> RigParams {
         RigParams {
             mould_radius: 0.015,
@@ -88,6 +105,17 @@ impl RigParams {
             span: 0.048,
             ..RigParams::default()
         }
+    }
+
+    /// The same rig with grains of Young's modulus `young` [Pa], and a time step that keeps
+    /// the rig's fraction of the Rayleigh time (which goes as 1/sqrt(E)): `dt sqrt(E / young)`,
+    /// rounded down to a whole fraction 1 ms / n of the control tick.
+    pub fn with_young(&self, young: Real) -> RigParams {
+        let dt = self.dt * (self.grain.young / young).sqrt();
+        let mut rig = self.clone();
+        rig.grain.young = young;
+        rig.dt = TICK / (TICK / dt - 1e-9).ceil();
+        rig
     }
 }
 
@@ -251,5 +279,19 @@ mod tests {
         assert_eq!(rig.shapes.len(), 5);
         assert_eq!(rig.world.bodies.len(), 0);
         assert_eq!(rig.world.dt(), 5e-6);
+    }
+
+    #[test]
+    fn a_stiffer_grain_gets_a_shorter_step_at_the_same_rayleigh_fraction() {
+        use crate::dem::timestep::rayleigh_time;
+        let small = RigParams::small();
+        let stiff = small.with_young(4e7);
+        assert_eq!((stiff.grain.young, stiff.dt), (4e7, 2.5e-6));
+        let fraction = |r: &RigParams| r.dt / rayleigh_time(0.5 * r.d, &r.grain);
+        let e30 = small.with_young(3e7);
+        // 5 us / sqrt(3) = 2.887 us, rounded down to 1 ms / 347.
+        assert_eq!(e30.dt, 1e-3 / 347.0);
+        assert!(fraction(&e30) <= fraction(&small) && fraction(&e30) > 0.99 * fraction(&small));
+        assert_eq!(small.with_young(small.grain.young), small);
     }
 }

@@ -403,8 +403,20 @@ pub struct RunOutcome {
     pub log: Vec<(Real, LogLevel, String)>,
 }
 
-/// The rig a procedure asks for with its `rig` parameter (`small`, the default, or `full`).
+/// The rig a procedure asks for with its `rig` parameter (`small`, the default, or `full`),
+/// with grains of its `young` parameter [MPa] when it has one ([`RigParams::with_young`]:
+/// the time step shrinks as 1/sqrt(E)).
 fn rig_params(values: &BTreeMap<String, Value>) -> Result<RigParams, ProcedureError> {
+    let rig = rig_size(values)?;
+    Ok(match values.get("young") {
+        Some(Value::Number(mpa)) => rig.with_young(mpa * 1e6),
+        Some(Value::Int(mpa)) => rig.with_young(*mpa as f64 * 1e6),
+        _ => rig,
+    })
+}
+
+/// The rig of the `rig` parameter.
+fn rig_size(values: &BTreeMap<String, Value>) -> Result<RigParams, ProcedureError> {
     match values.get("rig") {
         None => Ok(RigParams::small()),
         Some(Value::Text(t)) if t.eq_ignore_ascii_case("small") => Ok(RigParams::small()),
