@@ -85,13 +85,13 @@ impl RigParams {
     /// 90 mm.
     ///
     /// A column of Z particles built on it does not stand once the mould is removed
-    /// (the shipped `column` procedure, 190 Z in 4 layers, seed 1, eps0 = 0.03): poured
-    /// nearly flat (`tilt` 20 deg, E = 10 MPa) it carries 0.03 N at eps0; poured at random
-    /// (`tilt` 90) it carries 0.40 N at 2.8 % with E = 10 MPa but overlaps past the 0.2 r
-    /// guard before 3 %, and with E = 30 MPa (`young` 30; 1.7 times the steps) it fills
-    /// the mould to 65 mm at a packing fraction of only ~0.10 (the SPEC's 5 cm columns hold
-    /// ~0.3) and carries 0.08 N at eps0, or 0.41 N after a 0.05 N seating load
-    /// (`touch_load`). Either way it presses on the mould twice as hard as on the platen
+    /// (the shipped procedures, 190 Z in 4 layers, seed 1, eps0 = 0.03). Poured nearly
+    /// flat (`tilt` 20 deg, E = 10 MPa) it fills the mould to 68 mm, at a packing fraction
+    /// of only ~0.10 (the SPEC's 5 cm columns hold ~0.3), carries 0.03 N at eps0, and 108
+    /// particles fall off. Poured at random (`tilt` 90) it carries 0.40 N at 2.8 % with
+    /// E = 10 MPa but overlaps past the 0.2 r guard before 3 %; with E = 30 MPa (`young`
+    /// 30; 1.7 times the steps) it fills to 65 mm, as loose, and carries 0.08 N at eps0, or
+    /// 0.41 N after a 0.05 N seating load (`touch_load`). Either way it presses on the mould twice as hard as on the platen
     /// and spreads as the halves open, however slowly (at 10 mm/s the load is gone 0.4 mm
     /// into the opening, the top has sunk 5 mm by 5 mm); eight thinner layers pack looser
     /// still (0.014 N). The mould is 1.5 particle lengths across, against 2.4 in the lab's
