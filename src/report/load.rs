@@ -276,12 +276,10 @@ pub fn load(path: &Path) -> Result<Run, LoadError> {
                     values,
                 });
             }
-            record::schema::LOG_TOPIC => {
-                // foxglove.Log: level 4 is ERROR.
-                if m.data["level"].as_u64() == Some(4) {
-                    if let Some(text) = m.data["message"].as_str() {
-                        run.errors.push(text.to_string());
-                    }
+            // foxglove.Log: 4 is ERROR, 5 FATAL (the error a script stopped with).
+            record::schema::LOG_TOPIC if m.data["level"].as_u64() >= Some(4) => {
+                if let Some(text) = m.data["message"].as_str() {
+                    run.errors.push(text.to_string());
                 }
             }
             record::schema::BODIES_TOPIC => {

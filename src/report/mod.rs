@@ -3,6 +3,8 @@
 //! - [`load`]: a recording read into telemetry columns, marks and DEM snapshots;
 //! - [`analyse`]: one run's analyses (from [`crate::analysis`]) at the instants its
 //!   procedure marked, and the grouping of runs into trials (shape, pre-strain);
+//! - [`results`]: the tests' own results (stress-strain fit, bending peak and failure,
+//!   failure Gamma, the pulled cluster);
 //! - [`table`], [`tables`]: every quantity as CSV;
 //! - [`figure`]: plots (SVG written by hand, PNG rendered from that SVG with an embedded
 //!   font), so a report looks the same on every machine; [`plots`]: the report's figures;
@@ -14,6 +16,7 @@ pub mod figure;
 pub mod html;
 pub mod load;
 pub mod plots;
+pub mod results;
 pub mod table;
 pub mod tables;
 pub mod write;

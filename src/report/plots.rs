@@ -6,7 +6,7 @@ use crate::analysis::trials::monotone_part;
 use crate::analysis::{mean_curve, summarize, Histogram};
 use crate::math::Real;
 
-use super::analyse::{groups, RunAnalysis, Structure};
+use super::analyse::{groups, Groups, RunAnalysis, Structure};
 use super::figure::{Axis, Figure, Legend, Rose, RoseSpan, Series};
 use super::table::show;
 
@@ -148,8 +148,6 @@ pub fn figures(runs: &[RunAnalysis]) -> Vec<(String, Vec<Named>)> {
     out
 }
 
-type Groups<'a> = Vec<(String, Vec<&'a RunAnalysis>)>;
-
 fn instants(list: &Groups<'_>) -> Vec<String> {
     let mut out: Vec<String> = Vec::new();
     for (_, runs) in list {
@@ -229,7 +227,9 @@ fn stress_strain(list: &Groups<'_>) -> Option<Figure> {
 
 /// A scalar against eps0, one series per shape, mean and standard deviation over trials.
 fn by_eps0(list: &Groups<'_>, key: &str, title: &str, y: &str, scale: Real) -> Option<Figure> {
-    let mut shapes: Vec<(String, Vec<(Real, Real, Real)>)> = Vec::new();
+    // Per shape: (eps0, mean, std) points.
+    type Points = Vec<(Real, Real, Real)>;
+    let mut shapes: Vec<(String, Points)> = Vec::new();
     for (_, runs) in list {
         let Some(eps0) = runs[0].eps0 else { continue };
         let values: Vec<Real> = runs.iter().filter_map(|r| r.scalar(key)).collect();

@@ -129,12 +129,13 @@ pub fn tables(runs: &[RunAnalysis]) -> Vec<Table> {
             }
             if let Some(d) = &s.directions {
                 let (c, w) = (d.count_weighted.density(), d.force_weighted.density());
-                for k in 0..c.len() {
+                let edges = d.count_weighted.edges.windows(2);
+                for (k, (e, ck)) in edges.zip(&c).enumerate() {
                     let mut row = id(&s.instant);
                     row.extend([
-                        num(d.count_weighted.edges[k]),
-                        num(d.count_weighted.edges[k + 1]),
-                        num(c[k]),
+                        num(e[0]),
+                        num(e[1]),
+                        num(*ck),
                         num(w.get(k).copied().unwrap_or(Real::NAN)),
                     ]);
                     directions.push(row);
@@ -205,14 +206,9 @@ fn hist_table(name: &str, title: &str, x: &str) -> Table {
 
 fn hist_rows(t: &mut Table, id: Vec<String>, h: &Histogram) {
     let d = h.density();
-    for k in 0..h.counts.len() {
+    for ((e, dk), ck) in h.edges.windows(2).zip(&d).zip(&h.counts) {
         let mut row = id.clone();
-        row.extend([
-            num(h.edges[k]),
-            num(h.edges[k + 1]),
-            num(d[k]),
-            num(h.counts[k]),
-        ]);
+        row.extend([num(e[0]), num(e[1]), num(*dk), num(*ck)]);
         t.push(row);
     }
 }
