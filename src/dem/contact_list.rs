@@ -221,10 +221,8 @@ mod tests {
         }
     }
 
-    /// A sphere resting on a floor under gravity: one wall contact whose normal force
-    /// carries the weight, pointing down from the sphere to the floor.
-    #[test]
-    fn a_resting_sphere_carries_its_weight_on_the_floor() {
+    /// A world with gravity, viscous damping (to settle fast) and a floor at z = 0.
+    fn floored_world() -> (World, crate::dem::MaterialId) {
         let mut world = World::new(WorldParams {
             gravity: vector(0.0, 0.0, -9.81),
             viscous_damping: 50.0,
@@ -239,6 +237,14 @@ mod tests {
             m,
             vector(0.0, 0.0, 0.0),
         ));
+        (world, m)
+    }
+
+    /// A sphere resting on a floor under gravity: one wall contact whose normal force
+    /// carries the weight, pointing down from the sphere to the floor.
+    #[test]
+    fn a_resting_sphere_carries_its_weight_on_the_floor() {
+        let (mut world, m) = floored_world();
         let t = world.add_template(BodyTemplate::new(&Shape::sphere(2e-3), 1000.0));
         world.add_body(t, m, BodyState::at(vector(0.0, 0.0, 0.99e-3)));
         let mut p = Pipeline::new(1);
@@ -268,20 +274,7 @@ mod tests {
     /// first, and a clump's own spheres never appear as a contact.
     #[test]
     fn a_stack_reports_each_pair_once_with_its_load() {
-        let mut world = World::new(WorldParams {
-            gravity: vector(0.0, 0.0, -9.81),
-            viscous_damping: 50.0,
-            ..WorldParams::default()
-        });
-        let m = world.add_material(material()).unwrap();
-        world.add_wall(Wall::new(
-            "floor",
-            WallShape::Plane {
-                normal: vector(0.0, 0.0, 1.0),
-            },
-            m,
-            vector(0.0, 0.0, 0.0),
-        ));
+        let (mut world, m) = floored_world();
         let t = world.add_template(BodyTemplate::new(&Shape::sphere(2e-3), 1000.0));
         let rod = world.add_template(BodyTemplate::new(&Shape::rod(1e-3), 1000.0));
         world.add_body(t, m, BodyState::at(vector(0.0, 0.0, 0.99e-3)));

@@ -423,7 +423,7 @@ fn what_cannot_be_replayed_says_why() {
     assert_eq!(
         message(topics("/press/telemtry")),
         "no topic /press/telemtry in the recording; its topics are: /dem/bodies, \
-         /dem/particles, /dem/stats, /dem/walls, /door/command, /door/event, /door/rate, \
+         /dem/contacts, /dem/particles, /dem/stats, /dem/walls, /door/command, /door/event, /door/rate, \
          /door/reply, /door/telemetry, /log, /press/command, /press/event, /press/rate, \
          /press/reply, /press/telemetry, /procedure/mark"
     );

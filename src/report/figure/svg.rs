@@ -40,19 +40,7 @@ pub fn num(v: f64) -> String {
     } else {
         0.0
     };
-    let mut s = format!("{v:.2}");
-    if s.contains('.') {
-        while s.ends_with('0') {
-            s.pop();
-        }
-        if s.ends_with('.') {
-            s.pop();
-        }
-    }
-    if s == "-0" {
-        s = "0".to_string();
-    }
-    s
+    super::ticks::trim_zeros(format!("{v:.2}"))
 }
 
 /// Horizontal anchoring of a text element.

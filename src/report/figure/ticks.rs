@@ -138,7 +138,7 @@ pub fn format_tick(v: f64, step: f64) -> String {
 }
 
 /// Removes trailing zeros after a decimal point (and the point itself if bare).
-fn trim_zeros(mut s: String) -> String {
+pub(crate) fn trim_zeros(mut s: String) -> String {
     if s.contains('.') {
         while s.ends_with('0') {
             s.pop();
