@@ -111,6 +111,7 @@ fn prestrain(p) {
     }
     let extension = query_num("instron", "MEAS:EXT?");
     mark("prestrain", #{ target: p.eps0, height_mm: height, extension_mm: extension });
+    snapshot();
     log(`pre-strained to ${fixed(extension / height, 4)} (${fixed(extension, 3)} mm of ${fixed(height, 3)} mm)`);
     #{ height_mm: height, diameter_mm: diameter, fill_mm: fill }
 }

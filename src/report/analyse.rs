@@ -5,8 +5,9 @@
 //! computed in [`super::results`]).
 //!
 //! Where the instants come from: the procedures mark them (`pour`, `prestrain`, `unmould`,
-//! `test_start`, `test_end`, see `procedures/lib/column.rhai`); the structure is taken from the
-//! last snapshot at or before the mark, and its time is reported. Units in the results are SI
+//! `test_start`, `test_end`, see `procedures/lib/column.rhai`) and take a snapshot at each (at
+//! `test_end` after holding a few samples); the structure is taken from the first snapshot at
+//! or after the mark, and its time is reported. Units in the results are SI
 //! (strain as a fraction, stress in Pa, lengths in m), converted from the instruments' units
 //! (%, kPa, mm) as their telemetry channels name them.
 //!
@@ -356,7 +357,7 @@ fn structures(run: &Run, a: &mut RunAnalysis) {
         instants.push(("end of test", m.time));
     }
     for (name, t) in instants {
-        let Some(s) = run.snapshot_at(t) else {
+        let Some(s) = run.snapshot_after(t) else {
             continue;
         };
         if !s.has_templates() {

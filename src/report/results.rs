@@ -316,7 +316,7 @@ pub(crate) fn pull(run: &Run, a: &mut RunAnalysis) {
         .mark("pour")
         .and_then(|m| run.snapshot_after(m.time))
         .and_then(bed_top);
-    let last = end.and_then(|m| run.snapshot_at(m.time));
+    let last = end.and_then(|m| run.snapshot_after(m.time));
     match (bed, last) {
         (Some(bed), Some(s)) if s.contacts.is_some() && !s.positions.is_empty() => {
             let contacts: &[ContactRecord] = s.contacts.as_deref().unwrap_or_default();
