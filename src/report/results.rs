@@ -83,6 +83,7 @@ fn to_si(run: &Run, instrument: &str, channel: &str) -> Real {
     }
 }
 
+/// Compression: the stress-strain curve of the test and its quadratic fit for eps <= 0.05.
 pub(crate) fn compression(run: &Run, a: &mut RunAnalysis) {
     let Some([strain, stress]) = test_window(run, "instron", ["strain", "stress"]) else {
         a.notes.push(
@@ -136,6 +137,7 @@ pub(crate) fn compression(run: &Run, a: &mut RunAnalysis) {
     }
 }
 
+/// Bending: the indenter's force against indentation, its peak, failure and initial slope.
 pub(crate) fn bending(run: &Run, a: &mut RunAnalysis) {
     let Some([ext, load]) = test_window(run, "instron", ["extension", "load"]) else {
         a.notes.push("bending: no test in the recording".into());
@@ -185,6 +187,8 @@ pub(crate) fn bending(run: &Run, a: &mut RunAnalysis) {
     }
 }
 
+/// Vibration: Gamma at failure, the level in effect and the measured amplitude then, the
+/// envelope of the table's acceleration and the schedule's levels.
 pub(crate) fn vibration(run: &Run, a: &mut RunAnalysis) {
     let Some([t, acc, level, contact]) =
         test_window(run, "shaker", ["time", "acceleration", "level", "contact"])
@@ -288,6 +292,7 @@ fn envelope(t: &[Real], a: &[Real], frequency: Real) -> Vec<(Real, Real)> {
     out
 }
 
+/// Pull: the bodies lifted, the cluster hanging on the hook, the load on the wire.
 pub(crate) fn pull(run: &Run, a: &mut RunAnalysis) {
     let end = run.mark("test_end");
     let mut p = Pull {
