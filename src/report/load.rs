@@ -43,7 +43,7 @@ pub enum LoadError {
 /// One instrument's telemetry as columns.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Telemetry {
-    /// Channel names in recording order (the first is `time`).
+    /// Channel names (`time` first, then sorted).
     pub channels: Vec<String>,
     /// Channel units, one per channel (e.g. `mm`, `N`, `%`).
     pub units: Vec<String>,
@@ -308,12 +308,9 @@ pub fn load(path: &Path) -> Result<Run, LoadError> {
     Ok(run)
 }
 
-/// Telemetry channel names in recording order, from the channel metadata `channels`
-/// (comma-separated) if present, else from the unit keys (sorted, `time` first).
+/// Telemetry channel names, from the channel's `unit.<name>` metadata: `time` first, the
+/// others sorted (the analyses look channels up by name).
 fn channel_order(metadata: &BTreeMap<String, String>) -> Vec<String> {
-    if let Some(list) = metadata.get("channels") {
-        return list.split(',').map(|s| s.trim().to_string()).collect();
-    }
     let mut names: Vec<String> = metadata
         .keys()
         .filter_map(|k| k.strip_prefix(record::schema::UNIT_PREFIX))
