@@ -9,66 +9,11 @@
 //! - pull: above the bed are the hook, two bodies touching it in a chain, and one apart:
 //!   four lifted, a cluster of three.
 
-use std::collections::BTreeMap;
-use std::path::Path;
-
-use granlab::record::{
-    ContactSnapshot, InstrumentInfo, ParticleSnapshot, RecordOptions, Recorder, RunInfo,
-    TemplateSnapshot,
-};
+use granlab::record::{ContactSnapshot, ParticleSnapshot, TemplateSnapshot};
 use granlab::report::{analyse, load};
 use serde_json::json;
 
-use super::TempDir;
-
-fn instrument(name: &str, channels: &[(&str, &str)], rate: f64) -> InstrumentInfo {
-    InstrumentInfo {
-        name: name.into(),
-        channels: channels
-            .iter()
-            .map(|(n, u)| (n.to_string(), u.to_string()))
-            .collect(),
-        rate,
-    }
-}
-
-fn instron() -> InstrumentInfo {
-    instrument(
-        "instron",
-        &[
-            ("time", "s"),
-            ("extension", "mm"),
-            ("load", "N"),
-            ("strain", "%"),
-            ("stress", "kPa"),
-            ("contact", "1"),
-        ],
-        100.0,
-    )
-}
-
-fn recorder(
-    path: &Path,
-    procedure: &str,
-    params: &[(&str, &str)],
-    inst: &[InstrumentInfo],
-) -> Recorder {
-    let params: BTreeMap<String, String> = params
-        .iter()
-        .map(|(k, v)| (k.to_string(), v.to_string()))
-        .collect();
-    let mut p = BTreeMap::new();
-    p.insert("name".to_string(), procedure.to_string());
-    let info = RunInfo {
-        metadata: vec![("procedure".into(), p), ("params".into(), params)],
-        attachments: Vec::new(),
-    };
-    Recorder::create(RecordOptions::new(path), info, inst).unwrap()
-}
-
-fn map(v: serde_json::Value) -> serde_json::Map<String, serde_json::Value> {
-    v.as_object().unwrap().clone()
-}
+use super::{instron, instrument, map, recorder, TempDir};
 
 #[test]
 fn a_bending_curve_gives_its_peak_slope_and_failure() {

@@ -13,44 +13,17 @@
 //! - two trials with different stiffness average to their mean, with the sample standard
 //!   deviation of two values.
 
-use std::collections::BTreeMap;
 use std::path::Path;
 
-use granlab::record::{
-    ContactSnapshot, InstrumentInfo, ParticleSnapshot, RecordOptions, Recorder, RunInfo,
-    TemplateSnapshot, WallSnapshot,
-};
+use granlab::record::{ContactSnapshot, ParticleSnapshot, TemplateSnapshot, WallSnapshot};
 use granlab::report::{self, analyse, load};
 use serde_json::json;
 
-use super::TempDir;
+use super::{instron, map, recorder, TempDir};
 
 const C0: f64 = 20.0;
 const C2: f64 = 4.0e5;
 const R: f64 = 0.5e-3;
-
-fn instron() -> InstrumentInfo {
-    let ch = [
-        ("time", "s"),
-        ("extension", "mm"),
-        ("load", "N"),
-        ("strain", "%"),
-        ("stress", "kPa"),
-        ("contact", "1"),
-    ];
-    InstrumentInfo {
-        name: "instron".into(),
-        channels: ch
-            .iter()
-            .map(|(n, u)| (n.to_string(), u.to_string()))
-            .collect(),
-        rate: 100.0,
-    }
-}
-
-fn map(v: serde_json::Value) -> serde_json::Map<String, serde_json::Value> {
-    v.as_object().unwrap().clone()
-}
 
 /// A rod of 22 spheres along the body's x axis.
 fn rod() -> TemplateSnapshot {
@@ -100,22 +73,14 @@ fn contact(a: u32, b: u32, f: f64) -> ContactSnapshot {
 /// Writes a compression run: a column of 10 spheres, 4 vertical rods, 3 lost spheres; the
 /// Instron's curve with initial stiffness `c1` [Pa].
 fn write_run(path: &Path, c1: f64, seed: u32) {
-    let mut params = BTreeMap::new();
-    for (k, v) in [
-        ("shape", "Z".to_string()),
-        ("eps0", "0.03".into()),
-        ("seed", seed.to_string()),
-        ("rig", "small".into()),
-    ] {
-        params.insert(k.to_string(), v);
-    }
-    let mut procedure = BTreeMap::new();
-    procedure.insert("name".to_string(), "compression".to_string());
-    let info = RunInfo {
-        metadata: vec![("procedure".into(), procedure), ("params".into(), params)],
-        attachments: Vec::new(),
-    };
-    let rec = Recorder::create(RecordOptions::new(path), info, &[instron()]).unwrap();
+    let seed = seed.to_string();
+    let params = [
+        ("shape", "Z"),
+        ("eps0", "0.03"),
+        ("seed", seed.as_str()),
+        ("rig", "small"),
+    ];
+    let rec = recorder(path, "compression", &params, &[instron()]);
     // The column: 10 spheres on the axis below the platen at 30 mm, 4 vertical rods
     // (body x along world z: a quarter turn about y), 3 spheres 25 mm off the axis (beyond
     // the small rig's 15 mm + 5 mm).
