@@ -5,6 +5,7 @@
 //! - [`mass`]: exact mass properties of sphere unions, and body templates;
 //! - [`material`], [`restitution`], [`contact`]: materials, pair coefficients and the
 //!   contact law;
+//! - [`kernel`]: the sphere-pair law for a batch of pairs, in SIMD lanes;
 //! - [`contact_list`]: the touching contacts of a world at one instant, with their forces;
 //! - [`wall`]: planes, disks, cylinders and mould halves with prescribed motion;
 //! - [`world`]: the state (bodies, spheres, walls, contacts, clock);
@@ -18,6 +19,7 @@
 pub mod contact;
 pub mod contact_list;
 pub mod error;
+pub(crate) mod kernel;
 pub mod mass;
 pub mod material;
 pub mod neighbor;

@@ -37,12 +37,11 @@ pub struct ContactSet {
     pub(crate) pair_j: Vec<u32>,
     /// Tangential spring displacement of each pair [m] (zero when not touching).
     pub(crate) history: Vec<Vector>,
-    /// CSR offsets of the pairs where a sphere is the higher index.
-    pub(crate) rev_start: Vec<u32>,
-    /// For each pair, its slot in the grouping by higher sphere: the pairs of sphere `j` as
-    /// the higher index occupy slots `rev_start[j]..rev_start[j + 1]`, in pair order. A
-    /// permutation of `0..pairs`.
-    pub(crate) rev_slot: Vec<u32>,
+    /// Per pair, whether its history may be non-zero (it touched at the last evaluation or
+    /// carries history from before the build): a pair whose flag is clear holds zero
+    /// history, so the contact pass writes a pair that does not touch only when it has
+    /// just come apart.
+    pub(crate) touched: Vec<bool>,
     /// Per sphere, bit w set when wall w (w < 64) is within the skin; walls >= 64 are
     /// always checked.
     pub(crate) wall_mask: Vec<u64>,
@@ -191,20 +190,7 @@ impl ContactSet {
                 }
             });
         }
-        // Reverse index: pairs grouped by their higher sphere, in pair order.
-        let mut rev_start = vec![0u32; n + 1];
-        for &j in &new_j {
-            rev_start[j as usize + 1] += 1;
-        }
-        for s in 0..n {
-            rev_start[s + 1] += rev_start[s];
-        }
-        let mut fill = rev_start.clone();
-        let mut rev_slot = vec![0u32; new_j.len()];
-        for (k, &j) in new_j.iter().enumerate() {
-            rev_slot[k] = fill[j as usize];
-            fill[j as usize] += 1;
-        }
+        let touched = new_hist.iter().map(|h| *h != Vector::zeros()).collect();
         // Wall masks, and the wall history re-laid out if the number of walls changed.
         let nw = walls.len();
         let mut mask = vec![0u64; n];
@@ -240,8 +226,7 @@ impl ContactSet {
         self.pair_i = new_i;
         self.pair_j = new_j;
         self.history = new_hist;
-        self.rev_start = rev_start;
-        self.rev_slot = rev_slot;
+        self.touched = touched;
         self.wall_mask = mask;
         self.ref_position.clone_from(&spheres.position);
         self.ref_wall = walls.walls.iter().map(|w| w.origin).collect();

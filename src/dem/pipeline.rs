@@ -24,11 +24,15 @@ use crate::math::{Real, Rotation, Vector};
 
 use super::contact::hertz_mindlin;
 use super::error::BlowUp;
+use super::kernel::{self, PairBatch, PairResult, LANES};
 use super::material::MaterialId;
 use super::neighbor::{split_by_sphere_chunks, NeighborScratch, SPHERE_CHUNK};
 use super::world::{arm_of, World};
 
 const BODY_CHUNK: usize = 512;
+/// How far above its own spheres a chunk of the contact pass sums the higher spheres'
+/// shares densely; shares for spheres beyond go to its list of far shares.
+const HALO: usize = 2 * SPHERE_CHUNK;
 /// Friction coefficient used for pinned walls (never slides; finite so that `mu * 0 = 0`).
 pub(crate) const PINNED_FRICTION: Real = 1.0e30;
 
@@ -74,38 +78,6 @@ impl Kin {
                 material: s.material[i],
             },
         )
-    }
-}
-
-/// A pointer through which disjoint slots of a slice are written from several threads.
-/// Sound because every slot index written is taken from a permutation (each slot has
-/// exactly one writer) and the slice outlives the parallel loop.
-#[derive(Clone, Copy)]
-struct SlotWriter<T> {
-    ptr: *mut T,
-    len: usize,
-}
-
-// SAFETY: see the type's doc: writes go to disjoint slots only.
-unsafe impl<T: Send> Send for SlotWriter<T> {}
-// SAFETY: as above.
-unsafe impl<T: Send> Sync for SlotWriter<T> {}
-
-impl<T> SlotWriter<T> {
-    fn new(data: &mut [T]) -> SlotWriter<T> {
-        SlotWriter {
-            ptr: data.as_mut_ptr(),
-            len: data.len(),
-        }
-    }
-
-    /// Writes `value` at `slot`. The caller guarantees no other thread writes `slot` during
-    /// the loop; the bound is checked.
-    #[inline(always)]
-    fn write(&self, slot: usize, value: T) {
-        assert!(slot < self.len, "slot out of range");
-        // SAFETY: in bounds (checked) and written by one thread only (the slot permutation).
-        unsafe { self.ptr.add(slot).write(value) }
     }
 }
 
@@ -157,11 +129,17 @@ pub struct Pipeline {
     pool: std::sync::Arc<rayon::ThreadPool>,
     no_walls: Vec<Vector>,
     neighbor: NeighborScratch,
-    pair_out: Vec<PairOut>,
+    /// Per chunk of spheres, the force and torque sums of its pairs and walls: its own
+    /// spheres first, then the spheres above it that its pairs reach (see [`Pipeline::forces`]).
+    shares: Vec<Vec<PairOut>>,
+    /// Per chunk of spheres, the shares of spheres beyond its halo: `(sphere, share)` in
+    /// evaluation order.
+    far: Vec<Vec<(u32, PairOut)>>,
+    /// The far shares grouped by sphere (CSR: `far_start`, `far_items`), in chunk order.
+    far_start: Vec<u32>,
+    far_items: Vec<PairOut>,
     geo: Vec<Geo>,
     kin: Vec<Kin>,
-    sphere_force: Vec<Vector>,
-    sphere_torque: Vec<Vector>,
     /// Largest sphere displacement since the last list build, measured by the last drift
     /// (None: measure it again).
     max_displacement: Option<Real>,
@@ -184,11 +162,12 @@ impl Pipeline {
             pool: std::sync::Arc::new(pool),
             no_walls: Vec::new(),
             neighbor: NeighborScratch::default(),
-            pair_out: Vec::new(),
+            shares: Vec::new(),
+            far: Vec::new(),
+            far_start: Vec::new(),
+            far_items: Vec::new(),
             geo: Vec::new(),
             kin: Vec::new(),
-            sphere_force: Vec::new(),
-            sphere_torque: Vec::new(),
             max_displacement: None,
             stats: EngineStats::default(),
         }
@@ -472,10 +451,9 @@ impl Pipeline {
             self.stats.rebuilds += 1;
         }
         let n = world.spheres.len();
-        let np = world.contacts.pair_i.len();
-        self.pair_out.resize(np, PairOut::default());
-        self.sphere_force.resize(n, Vector::zeros());
-        self.sphere_torque.resize(n, Vector::zeros());
+        let n_chunks = n.div_ceil(SPHERE_CHUNK);
+        self.shares.resize_with(n_chunks, Vec::new);
+        self.far.resize_with(n_chunks, Vec::new);
         if !kick || self.kin.len() != n {
             let w: &World = world;
             (self.geo, self.kin) = (0..n).map(|i| Kin::of(w, i)).unzip();
@@ -495,10 +473,7 @@ impl Pipeline {
         let pj = &cs.pair_j;
         let mask = &cs.wall_mask;
         let hist_pieces = split_by_sphere_chunks(&mut cs.history, start);
-        // The higher sphere's shares go straight to their slot in the grouping by higher
-        // sphere, so that the body pass reads them sequentially.
-        let out_slots = SlotWriter::new(&mut self.pair_out);
-        let rev_slot = &cs.rev_slot;
+        let flag_pieces = split_by_sphere_chunks(&mut cs.touched, start);
         let whist: &mut [Vector] = if nw == 0 {
             &mut self.no_walls
         } else {
@@ -506,137 +481,184 @@ impl Pipeline {
         };
         let wchunk = SPHERE_CHUNK * nw.max(1);
         let chunk_stats: Vec<ChunkStats> = self
-            .sphere_force
-            .par_chunks_mut(SPHERE_CHUNK)
-            .zip(self.sphere_torque.par_chunks_mut(SPHERE_CHUNK))
+            .shares
+            .par_iter_mut()
+            .zip(self.far.par_iter_mut())
             .zip(whist.par_chunks_mut(wchunk))
             .zip(hist_pieces)
+            .zip(flag_pieces)
             .enumerate()
-            .map(|(c, (((fs, ts), wh), hist))| {
+            .map(|(c, ((((acc, far), wh), hist), flags))| {
                 let mut st = ChunkStats {
                     walls: vec![WallSum::default(); nw],
                     ..ChunkStats::default()
                 };
                 let s0 = c * SPHERE_CHUNK;
+                let len = SPHERE_CHUNK.min(n - s0);
                 let base = start[s0] as usize;
-                for k in 0..fs.len() {
+                let end = start[s0 + len] as usize;
+                // The chunk's sums: its own spheres, then those above it that it reaches.
+                let reach = pj[base..end]
+                    .iter()
+                    .map(|&j| j as usize + 1)
+                    .fold(s0 + len, usize::max)
+                    .min(s0 + len + HALO);
+                acc.clear();
+                far.clear();
+                acc.resize(reach - s0, PairOut::default());
+                // a. Select the touching pairs (list order), without a branch on the outcome
+                // (which pairs touch is unpredictable). A pair that has just come apart loses
+                // its history; that is rare, so that branch is predicted.
+                let mut touching: Vec<(u32, u32)> = vec![(0, 0); end - base];
+                let mut n_touch = 0;
+                for k in 0..len {
                     let i = s0 + k;
-                    let (gi, ki) = (&geo[i], &kin[i]);
-                    let (xi, vi, wi, ri) = (gi.x, ki.v, ki.w, gi.r);
-                    let (inv_mi, mat_i) = (ki.inv_m, ki.material);
-                    let mut f = Vector::zeros();
-                    let mut t = Vector::zeros();
+                    let gi = &geo[i];
                     let (a, b) = (start[i] as usize, start[i + 1] as usize);
-                    let partners = pj[a..b]
-                        .iter()
-                        .zip(hist[a - base..b - base].iter_mut())
-                        .zip(&rev_slot[a..b]);
-                    for ((&j, h), &slot) in partners {
-                        let j = j as usize;
-                        let slot = slot as usize;
-                        let gj = &geo[j];
-                        let d = gj.x - xi;
-                        let d2 = d.norm_squared();
-                        let rj = gj.r;
-                        let rs = ri + rj;
-                        if d2 >= rs * rs {
-                            *h = Vector::zeros();
-                            out_slots.write(slot, PairOut::default());
-                            continue;
-                        }
-                        // m* and R* do not depend on the distance: their divisions run
-                        // beside the square root instead of after it.
-                        let kj = &kin[j];
-                        let m_eff = 1.0 / (inv_mi + kj.inv_m);
-                        let r_eff = ri * rj / rs;
-                        let dist = d2.sqrt();
-                        let nrm = d * (1.0 / dist);
-                        let delta = rs - dist;
-                        let (li, lj) = (ri - 0.5 * delta, rj - 0.5 * delta);
-                        let v_rel = vi - kj.v + (wi * li + kj.w * lj).cross(&nrm);
-                        let coeffs = mats.pair(mat_i, kj.material);
-                        let cf = hertz_mindlin(
-                            coeffs,
-                            coeffs.friction,
-                            r_eff,
-                            m_eff,
-                            delta,
-                            &nrm,
-                            &v_rel,
-                            h,
-                            dt,
-                            want_energy,
-                        );
-                        let tq = nrm.cross(&cf.force);
-                        f += cf.force;
-                        t += tq * li;
-                        out_slots.write(
-                            slot,
-                            PairOut {
-                                force: -cf.force,
-                                torque: tq * lj,
-                            },
-                        );
-                        st.touching += 1;
-                        st.energy += cf.energy;
-                        let r_min = ri.min(rj);
-                        if delta > st.worst.0 * r_min {
-                            st.worst = (delta / r_min, i as u32, j as u32);
+                    for p in a..b {
+                        let gj = &geo[pj[p] as usize];
+                        let d = gj.x - gi.x;
+                        let rs = gi.r + gj.r;
+                        let touch = d.norm_squared() < rs * rs;
+                        touching[n_touch] = (p as u32, k as u32);
+                        n_touch += touch as usize;
+                        if touch != flags[p - base] {
+                            flags[p - base] = touch;
+                            if !touch {
+                                hist[p - base] = Vector::zeros();
+                            }
                         }
                     }
+                }
+                // b. The touching pairs, LANES at a time, in list order.
+                let mut batch = PairBatch::default();
+                let mut res = PairResult::default();
+                for group in touching[..n_touch].chunks(LANES) {
+                    for l in 0..LANES {
+                        let (p, k) = group[l.min(group.len() - 1)];
+                        let (p, i) = (p as usize, s0 + k as usize);
+                        let j = pj[p] as usize;
+                        let (gi, gj, ki, kj) = (&geo[i], &geo[j], &kin[i], &kin[j]);
+                        let coeffs = mats.pair(ki.material, kj.material);
+                        let h = &hist[p - base];
+                        for a in 0..3 {
+                            batch.d[a][l] = gj.x[a] - gi.x[a];
+                            batch.vi[a][l] = ki.v[a];
+                            batch.vj[a][l] = kj.v[a];
+                            batch.wi[a][l] = ki.w[a];
+                            batch.wj[a][l] = kj.w[a];
+                            batch.h[a][l] = h[a];
+                        }
+                        batch.ri[l] = gi.r;
+                        batch.rj[l] = gj.r;
+                        batch.inv_mi[l] = ki.inv_m;
+                        batch.inv_mj[l] = kj.inv_m;
+                        batch.normal_factor[l] = coeffs.normal_factor;
+                        batch.normal_damping[l] = coeffs.normal_damping_factor;
+                        batch.tangential_factor[l] = coeffs.tangential_factor;
+                        batch.tangential_damping[l] = coeffs.tangential_damping_factor;
+                        batch.friction[l] = coeffs.friction;
+                    }
+                    kernel::evaluate(&batch, dt, &mut res);
+                    for (l, &(p, k)) in group.iter().enumerate() {
+                        let (p, k) = (p as usize, k as usize);
+                        let lane = |v: &[[Real; LANES]; 3]| Vector::new(v[0][l], v[1][l], v[2][l]);
+                        let force = lane(&res.force);
+                        hist[p - base] = lane(&res.h);
+                        let own = &mut acc[k];
+                        own.force += force;
+                        own.torque += lane(&res.torque_i);
+                        let j = pj[p] as usize;
+                        let share = PairOut {
+                            force: -force,
+                            torque: lane(&res.torque_j),
+                        };
+                        if j < reach {
+                            let other = &mut acc[j - s0];
+                            other.force += share.force;
+                            other.torque += share.torque;
+                        } else {
+                            far.push((j as u32, share));
+                        }
+                        st.energy += res.energy[l];
+                        let delta = res.delta[l];
+                        let (ri, rj) = (batch.ri[l], batch.rj[l]);
+                        let r_min = ri.min(rj);
+                        if delta > st.worst.0 * r_min {
+                            st.worst = (delta / r_min, (s0 + k) as u32, pj[p]);
+                        }
+                    }
+                }
+                st.touching = n_touch as u64;
+                if !want_energy {
+                    st.energy = 0.0;
+                }
+                // c. Wall contacts.
+                for k in 0..len {
+                    let i = s0 + k;
                     // A wall's history is non-zero only while touching, and a sphere whose
                     // mask bit is clear cannot have touched that wall since the last build:
                     // its entry is already zero.
                     let bits = mask[i];
-                    if nw > 0 && (bits != 0 || nw > 64) {
-                        for (w, wall) in walls.iter().enumerate() {
-                            if w < 64 && bits & (1 << w) == 0 {
-                                continue;
-                            }
-                            let hw = &mut wh[k * nw + w];
-                            if !wall.active {
-                                *hw = Vector::zeros();
-                                continue;
-                            }
-                            let Some(touch) = wall.touch(&xi, ri) else {
-                                *hw = Vector::zeros();
-                                continue;
-                            };
-                            let lever = touch.normal * (ri - 0.5 * touch.delta);
-                            let v_rel = vi + wi.cross(&lever) - wall.velocity;
-                            let coeffs = mats.pair(mat_i, wall.material);
-                            let mu = if wall.pinned {
-                                PINNED_FRICTION
-                            } else {
-                                coeffs.friction
-                            };
-                            let cf = hertz_mindlin(
-                                coeffs,
-                                mu,
-                                touch.radius,
-                                1.0 / inv_mi,
-                                touch.delta,
-                                &touch.normal,
-                                &v_rel,
-                                hw,
-                                dt,
-                                want_energy,
-                            );
-                            f += cf.force;
-                            t += lever.cross(&cf.force);
-                            st.energy += cf.energy;
-                            let ws = &mut st.walls[w];
-                            ws.force -= cf.force;
-                            ws.torque -= (xi + lever - wall.origin).cross(&cf.force);
-                            ws.contacts += 1;
-                            st.wall_touching += 1;
-                            if touch.delta > st.wall_worst.0 * ri {
-                                st.wall_worst = (touch.delta / ri, i as u32, w as u32);
-                            }
+                    if nw == 0 || (bits == 0 && nw <= 64) {
+                        continue;
+                    }
+                    let (gi, ki) = (&geo[i], &kin[i]);
+                    let (xi, vi, wi, ri) = (gi.x, ki.v, ki.w, gi.r);
+                    let (inv_mi, mat_i) = (ki.inv_m, ki.material);
+                    let PairOut {
+                        force: mut f,
+                        torque: mut t,
+                    } = acc[k];
+                    for (w, wall) in walls.iter().enumerate() {
+                        if w < 64 && bits & (1 << w) == 0 {
+                            continue;
+                        }
+                        let hw = &mut wh[k * nw + w];
+                        if !wall.active {
+                            *hw = Vector::zeros();
+                            continue;
+                        }
+                        let Some(touch) = wall.touch(&xi, ri) else {
+                            *hw = Vector::zeros();
+                            continue;
+                        };
+                        let lever = touch.normal * (ri - 0.5 * touch.delta);
+                        let v_rel = vi + wi.cross(&lever) - wall.velocity;
+                        let coeffs = mats.pair(mat_i, wall.material);
+                        let mu = if wall.pinned {
+                            PINNED_FRICTION
+                        } else {
+                            coeffs.friction
+                        };
+                        let cf = hertz_mindlin(
+                            coeffs,
+                            mu,
+                            touch.radius,
+                            1.0 / inv_mi,
+                            touch.delta,
+                            &touch.normal,
+                            &v_rel,
+                            hw,
+                            dt,
+                            want_energy,
+                        );
+                        f += cf.force;
+                        t += lever.cross(&cf.force);
+                        st.energy += cf.energy;
+                        let ws = &mut st.walls[w];
+                        ws.force -= cf.force;
+                        ws.torque -= (xi + lever - wall.origin).cross(&cf.force);
+                        ws.contacts += 1;
+                        st.wall_touching += 1;
+                        if touch.delta > st.wall_worst.0 * ri {
+                            st.wall_worst = (touch.delta / ri, i as u32, w as u32);
                         }
                     }
-                    fs[k] = f;
-                    ts[k] = t;
+                    acc[k] = PairOut {
+                        force: f,
+                        torque: t,
+                    };
                 }
                 st
             })
@@ -700,9 +722,34 @@ impl Pipeline {
         let g = world.params.gravity;
         let visc = world.params.viscous_damping;
         let s = &world.spheres;
-        let rev_start = &world.contacts.rev_start;
-        let pair_out = &self.pair_out;
-        let (sf, st) = (&self.sphere_force, &self.sphere_torque);
+        // Per chunk of spheres, the first chunk whose sums reach into it.
+        // The far shares, grouped by sphere in chunk order.
+        let n_far: usize = self.far.iter().map(Vec::len).sum();
+        if n_far > 0 {
+            self.far_start.clear();
+            self.far_start.resize(n + 1, 0);
+            for &(j, _) in self.far.iter().flatten() {
+                self.far_start[j as usize + 1] += 1;
+            }
+            for s in 0..n {
+                self.far_start[s + 1] += self.far_start[s];
+            }
+            self.far_items.resize(n_far, PairOut::default());
+            let mut fill = self.far_start.clone();
+            for &(j, share) in self.far.iter().flatten() {
+                self.far_items[fill[j as usize] as usize] = share;
+                fill[j as usize] += 1;
+            }
+        }
+        let (far_start, far_items) = (&self.far_start, &self.far_items);
+        let shares = &self.shares;
+        let lowest: Vec<usize> = (0..n_chunks)
+            .map(|c| {
+                (0..c)
+                    .find(|&d| d * SPHERE_CHUNK + shares[d].len() > c * SPHERE_CHUNK)
+                    .unwrap_or(c)
+            })
+            .collect();
         let b = &mut world.bodies;
         let (first, count, mass) = (&b.first_sphere, &b.sphere_count, &b.mass);
         let (q, inv_inertia, inv_mass, iso) =
@@ -721,13 +768,25 @@ impl Pipeline {
                     let mut fb = Vector::zeros();
                     let mut tb = Vector::zeros();
                     for sidx in s0..s0 + count[i] as usize {
-                        let mut fs = sf[sidx];
-                        let mut ts = st[sidx];
-                        let slots = rev_start[sidx] as usize..rev_start[sidx + 1] as usize;
-                        // Pairs that do not touch hold zeros: no branch here.
-                        for o in &pair_out[slots] {
-                            fs += o.force;
-                            ts += o.torque;
+                        // The sphere's own chunk, then the lower chunks that reach it, in
+                        // chunk order.
+                        let c = sidx / SPHERE_CHUNK;
+                        let PairOut {
+                            force: mut fs,
+                            torque: mut ts,
+                        } = shares[c][sidx - c * SPHERE_CHUNK];
+                        for (d, sh) in shares.iter().enumerate().take(c).skip(lowest[c]) {
+                            if let Some(o) = sh.get(sidx - d * SPHERE_CHUNK) {
+                                fs += o.force;
+                                ts += o.torque;
+                            }
+                        }
+                        if n_far > 0 {
+                            let range = far_start[sidx] as usize..far_start[sidx + 1] as usize;
+                            for o in &far_items[range] {
+                                fs += o.force;
+                                ts += o.torque;
+                            }
                         }
                         fb += fs;
                         tb += ts + s.arm[sidx].cross(&fs);
