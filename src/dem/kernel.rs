@@ -237,7 +237,7 @@ mod tests {
                 )
                 .normalize();
                 let d = dir * ((ri + rj) * rng.random_range(0.95..0.9999));
-                let mut put = |v: &mut [Lanes; 3], x: Vector| {
+                let put = |v: &mut [Lanes; 3], x: Vector| {
                     for a in 0..3 {
                         v[a][l] = x[a];
                     }

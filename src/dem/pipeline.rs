@@ -14,8 +14,8 @@
 //! `w = L / I`.
 //!
 //! Parallel work is done over fixed-size chunks of spheres and bodies, and every sum is
-//! taken in a fixed order (a sphere's pairs in list order, then its walls, then its shares
-//! as the higher sphere in pair order; chunk results in chunk order): results are bitwise
+//! taken in a fixed order (within a chunk of spheres, the pairs in list order and then the
+//! walls; a sphere's sums from several chunks in chunk order): results are bitwise
 //! identical for any number of threads.
 
 use rayon::prelude::*;
@@ -36,7 +36,7 @@ const HALO: usize = 2 * SPHERE_CHUNK;
 /// Friction coefficient used for pinned walls (never slides; finite so that `mu * 0 = 0`).
 pub(crate) const PINNED_FRICTION: Real = 1.0e30;
 
-/// The higher sphere's share of a pair contact: force on it and torque about its centre.
+/// A force on a sphere and a torque about its centre: one pair's share, or a sum of shares.
 #[derive(Clone, Copy, Debug, Default)]
 struct PairOut {
     force: Vector,
@@ -427,11 +427,16 @@ impl Pipeline {
 
     /// Contact forces at the current positions; with `kick`, the second half kick.
     ///
-    /// One pass over chunks of spheres evaluates every listed pair of the chunk's spheres
-    /// (the lower sphere's share is summed at once, the higher sphere's share is stored per
-    /// pair) and the wall contacts; a second pass over chunks of bodies adds the stored
-    /// shares (through the reverse index, in pair order), sums each body's spheres, adds
-    /// gravity and kicks.
+    /// One pass over chunks of spheres evaluates the listed pairs whose lower sphere is in
+    /// the chunk, then the chunk's wall contacts. It selects the touching pairs first and
+    /// evaluates them [`LANES`] at a time ([`kernel`]). Each chunk sums the forces and
+    /// torques of its pairs densely over its own spheres and the higher spheres within
+    /// [`HALO`] above it (the neighbours of a spatially ordered packing); a share for a
+    /// sphere further up goes to the chunk's far list. A second pass over chunks of bodies
+    /// adds up each sphere's sums (own chunk, lower chunks that reach it, far shares, in
+    /// that order), sums each body's spheres, adds gravity and kicks. Compared with a
+    /// buffer slot per pair, read back through a reverse index, this keeps the writes of
+    /// the higher sphere's share in a small, cached window.
     fn forces(&mut self, world: &mut World, kick: bool, want_energy: bool) -> Result<(), BlowUp> {
         let dt = world.dt();
         let skin = world.skin();
