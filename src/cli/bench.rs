@@ -42,6 +42,10 @@ pub struct BenchArgs {
     /// Prepare the settled bed from scratch and do not cache it.
     #[arg(long)]
     pub no_cache: bool,
+    /// Also print the wall time per part of the step, in ns per sphere-step (before the
+    /// last line).
+    #[arg(long)]
+    pub profile: bool,
 }
 
 fn cache_path(scene: BenchScene, seed: u64) -> Option<PathBuf> {
@@ -127,6 +131,8 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
     }
     let n = world.spheres.len();
     let rebuilds0 = pipeline.stats.rebuilds;
+    pipeline.profile = args.profile;
+    pipeline.stats.phases = Default::default();
     let t0 = Instant::now();
     pipeline
         .run(&mut world, args.steps)
@@ -140,6 +146,19 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
         pipeline.stats.rebuilds - rebuilds0,
         world.kinetic_energy()
     );
+    if args.profile {
+        let p = pipeline.stats.phases;
+        let per = |d: std::time::Duration| d.as_secs_f64() * 1e9 / (n as f64 * args.steps as f64);
+        let timed = p.kick_drift + p.rebuild + p.contacts + p.bodies;
+        println!(
+            "ns_per_sphere_step: kick_drift={:.1} rebuild={:.1} contacts={:.1} bodies={:.1} other={:.1}",
+            per(p.kick_drift),
+            per(p.rebuild),
+            per(p.contacts),
+            per(p.bodies),
+            per(std::time::Duration::from_secs_f64(wall).saturating_sub(timed))
+        );
+    }
     println!(
         "contacts={} contacts_per_sphere={:.4} wall_contacts={}",
         world.contacts.touching,

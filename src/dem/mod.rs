@@ -35,7 +35,7 @@ pub mod world;
 pub use contact_list::{contact_list, ContactInfo, ContactPartner};
 pub use error::BlowUp;
 pub use material::{Material, MaterialId, MaterialSet, PairCoeffs};
-pub use pipeline::{EngineStats, Pipeline};
+pub use pipeline::{EngineStats, PhaseTimes, Pipeline};
 pub use pour::{pour, settle, CylinderRegion, PourParams, SettleParams};
 pub use shape::{BodyTemplate, Shape, SphereSpec};
 pub use tether::Tether;

@@ -122,6 +122,34 @@ pub struct EngineStats {
     pub elastic_energy: Real,
     /// Largest overlap / smaller radius at the last step [-].
     pub max_overlap: Real,
+    /// Wall time spent in each part of the step, summed over the steps taken while
+    /// [`Pipeline::profile`] was on.
+    pub phases: PhaseTimes,
+}
+
+/// Wall time per part of the step (see [`Pipeline::profile`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PhaseTimes {
+    /// First half kick and drift, over bodies.
+    pub kick_drift: std::time::Duration,
+    /// Neighbour-list rebuilds.
+    pub rebuild: std::time::Duration,
+    /// Selection and evaluation of sphere pairs, then wall contacts, over spheres.
+    pub contacts: std::time::Duration,
+    /// Sums per body, gravity and the second half kick, over bodies.
+    pub bodies: std::time::Duration,
+}
+
+/// Starts a phase timer when profiling.
+fn tick(on: bool) -> Option<std::time::Instant> {
+    on.then(std::time::Instant::now)
+}
+
+/// Adds the time since `start` (if timing) to `total`.
+fn tock(start: Option<std::time::Instant>, total: &mut std::time::Duration) {
+    if let Some(t) = start {
+        *total += t.elapsed();
+    }
 }
 
 /// Steps a [`World`]. Holds scratch buffers and the thread pool, nothing that is state.
@@ -145,6 +173,9 @@ pub struct Pipeline {
     max_displacement: Option<Real>,
     /// Counters.
     pub stats: EngineStats,
+    /// Time the parts of each step into [`EngineStats::phases`] (off by default; a
+    /// profile costs a clock read per part, tens of nanoseconds a step).
+    pub profile: bool,
 }
 
 impl Pipeline {
@@ -170,6 +201,7 @@ impl Pipeline {
             kin: Vec::new(),
             max_displacement: None,
             stats: EngineStats::default(),
+            profile: false,
         }
     }
 
@@ -246,7 +278,9 @@ impl Pipeline {
             world.forces_current = true;
         }
         let dt = world.dt();
+        let t = tick(self.profile);
         self.kick_drift(world, dt)?;
+        tock(t, &mut self.stats.phases.kick_drift);
         world.time += dt;
         world.step += 1;
         for w in &mut world.walls.walls {
@@ -450,11 +484,14 @@ impl Pipeline {
             .contacts
             .needs_rebuild(&world.spheres, &world.walls, skin, moved)
         {
+            let t = tick(self.profile);
             world
                 .contacts
                 .rebuild(&world.spheres, &world.walls, skin, &mut self.neighbor);
             self.stats.rebuilds += 1;
+            tock(t, &mut self.stats.phases.rebuild);
         }
+        let t_contacts = tick(self.profile);
         let n = world.spheres.len();
         let n_chunks = n.div_ceil(SPHERE_CHUNK);
         self.shares.resize_with(n_chunks, Vec::new);
@@ -721,6 +758,9 @@ impl Pipeline {
             });
         }
 
+        tock(t_contacts, &mut self.stats.phases.contacts);
+        let t_bodies = tick(self.profile);
+
         // 2. Per chunk of bodies: add the higher spheres' shares, sum each body's spheres,
         // add gravity and viscous damping, optionally kick.
         let half = 0.5 * dt;
@@ -815,6 +855,7 @@ impl Pipeline {
                     }
                 }
             });
+        tock(t_bodies, &mut self.stats.phases.bodies);
         self.tethers(world, kick, half);
         if kick {
             for t in world.tethers.iter_mut() {
