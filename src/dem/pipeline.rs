@@ -163,6 +163,8 @@ pub struct Pipeline {
     /// Per chunk of spheres, the shares of spheres beyond its halo: `(sphere, share)` in
     /// evaluation order.
     far: Vec<Vec<(u32, PairOut)>>,
+    /// Per chunk of spheres, the touching pairs `(pair, sphere in chunk)` of the step.
+    touching: Vec<Vec<(u32, u32)>>,
     /// The far shares grouped by sphere (CSR: `far_start`, `far_items`), in chunk order.
     far_start: Vec<u32>,
     far_items: Vec<PairOut>,
@@ -195,6 +197,7 @@ impl Pipeline {
             neighbor: NeighborScratch::default(),
             shares: Vec::new(),
             far: Vec::new(),
+            touching: Vec::new(),
             far_start: Vec::new(),
             far_items: Vec::new(),
             geo: Vec::new(),
@@ -496,6 +499,7 @@ impl Pipeline {
         let n_chunks = n.div_ceil(SPHERE_CHUNK);
         self.shares.resize_with(n_chunks, Vec::new);
         self.far.resize_with(n_chunks, Vec::new);
+        self.touching.resize_with(n_chunks, Vec::new);
         if !kick || self.kin.len() != n {
             let w: &World = world;
             (self.geo, self.kin) = (0..n).map(|i| Kin::of(w, i)).unzip();
@@ -526,11 +530,12 @@ impl Pipeline {
             .shares
             .par_iter_mut()
             .zip(self.far.par_iter_mut())
+            .zip(self.touching.par_iter_mut())
             .zip(whist.par_chunks_mut(wchunk))
             .zip(hist_pieces)
             .zip(flag_pieces)
             .enumerate()
-            .map(|(c, ((((acc, far), wh), hist), flags))| {
+            .map(|(c, (((((acc, far), touching), wh), hist), flags))| {
                 let mut st = ChunkStats {
                     walls: vec![WallSum::default(); nw],
                     ..ChunkStats::default()
@@ -539,19 +544,10 @@ impl Pipeline {
                 let len = SPHERE_CHUNK.min(n - s0);
                 let base = start[s0] as usize;
                 let end = start[s0 + len] as usize;
-                // The chunk's sums: its own spheres, then those above it that it reaches.
-                let reach = pj[base..end]
-                    .iter()
-                    .map(|&j| j as usize + 1)
-                    .fold(s0 + len, usize::max)
-                    .min(s0 + len + HALO);
-                acc.clear();
-                far.clear();
-                acc.resize(reach - s0, PairOut::default());
                 // a. Select the touching pairs (list order), without a branch on the outcome
                 // (which pairs touch is unpredictable). A pair that has just come apart loses
                 // its history; that is rare, so that branch is predicted.
-                let mut touching: Vec<(u32, u32)> = vec![(0, 0); end - base];
+                touching.resize(end - base, (0, 0));
                 let mut n_touch = 0;
                 for k in 0..len {
                     let i = s0 + k;
@@ -572,6 +568,23 @@ impl Pipeline {
                         }
                     }
                 }
+                // The chunk's sums: its own spheres, then the window above them that its
+                // pairs reach, up to HALO, when the window is not much larger than the number
+                // of shares it would take (in a packing not ordered in space the partners are
+                // scattered: their shares go to the far list instead). The bound comes from
+                // the list, not from the touching pairs: tracking it in the selection loop
+                // slowed that loop by a fifth.
+                let top = pj[base..end]
+                    .iter()
+                    .map(|&j| j as usize + 1)
+                    .max()
+                    .unwrap_or(0);
+                let window = top.saturating_sub(s0 + len).min(HALO);
+                let window = if window <= 4 * n_touch { window } else { 0 };
+                let reach = s0 + len + window;
+                acc.clear();
+                far.clear();
+                acc.resize(reach - s0, PairOut::default());
                 // b. The touching pairs, LANES at a time, in list order.
                 let mut batch = PairBatch::default();
                 let mut res = PairResult::default();

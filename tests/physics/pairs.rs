@@ -223,3 +223,83 @@ fn a_frictional_pile_exerts_no_net_load() {
         "too few contacts to test anything: {most:?} in {checks} checks"
     );
 }
+
+/// A block of `side^3` touching spheres (lattice spacing 0.99 d) with random velocities and
+/// spins, added in lattice order or in the order `perm` gives; returns the world and, per
+/// lattice site, its body index.
+fn sphere_block(side: usize, perm: Option<&[usize]>) -> (World, Vec<usize>) {
+    let mut world = World::new(free_params(2.0e-6));
+    let m = world
+        .add_material(material("grain", 1.0e7, 0.5, 0.5))
+        .expect("valid material");
+    let d = 1.0e-3;
+    let t = world.add_template(BodyTemplate::new(&Shape::sphere(d), DENSITY));
+    let n = side * side * side;
+    let mut rng = Pcg64::seed_from_u64(5);
+    let sites: Vec<BodyState> = (0..n)
+        .map(|s| {
+            let (x, y, z) = (s % side, (s / side) % side, s / (side * side));
+            let r = |rng: &mut Pcg64, k: Real| k * (rng.random::<Real>() - 0.5);
+            BodyState {
+                position: vector(x as Real, y as Real, z as Real) * (0.99 * d),
+                orientation: identity_rotation(),
+                velocity: vector(r(&mut rng, 0.1), r(&mut rng, 0.1), r(&mut rng, 0.1)),
+                angular_velocity: vector(
+                    r(&mut rng, 200.0),
+                    r(&mut rng, 200.0),
+                    r(&mut rng, 200.0),
+                ),
+            }
+        })
+        .collect();
+    let order: Vec<usize> = perm.map_or_else(|| (0..n).collect(), <[usize]>::to_vec);
+    let mut body_of = vec![0; n];
+    for (b, &s) in order.iter().enumerate() {
+        world.add_body(t, m, sites[s]);
+        body_of[s] = b;
+    }
+    (world, body_of)
+}
+
+#[test]
+fn a_block_of_many_chunks_balances_in_any_sphere_order() {
+    // 4,096 spheres: several chunks of the contact pass. In lattice order the shares of the
+    // higher spheres fall in each chunk's window above it; shuffled, they are scattered and
+    // go through the far lists. Both must balance and give the same force on every sphere.
+    let side = 16;
+    let n = side * side * side;
+    let mut perm: Vec<usize> = (0..n).collect();
+    let mut rng = Pcg64::seed_from_u64(9);
+    for i in (1..n).rev() {
+        perm.swap(i, rng.random_range(0..=i));
+    }
+    let (mut ordered, ordered_of) = sphere_block(side, None);
+    let (mut shuffled, shuffled_of) = sphere_block(side, Some(&perm));
+    let mut pipeline = Pipeline::new(2);
+    for step in 0..5 {
+        pipeline.step(&mut ordered).expect("no blow-up");
+        pipeline.step(&mut shuffled).expect("no blow-up");
+        assert_balanced(&ordered, &format!("lattice order, step {step}"));
+        assert_balanced(&shuffled, &format!("shuffled, step {step}"));
+        let scale = ordered
+            .bodies
+            .force
+            .iter()
+            .map(|f| f.norm())
+            .fold(0.0, Real::max);
+        for s in 0..n {
+            let (a, b) = (ordered_of[s], shuffled_of[s]);
+            let df = ordered.bodies.force[a] - shuffled.bodies.force[b];
+            assert!(
+                df.norm() <= 1e-9 * scale,
+                "step {step}, site {s}: force {:?} in lattice order, {:?} shuffled",
+                ordered.bodies.force[a],
+                shuffled.bodies.force[b]
+            );
+        }
+    }
+    assert!(
+        ordered.contacts.touching as usize > 2 * n,
+        "the block is not packed"
+    );
+}
