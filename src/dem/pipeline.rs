@@ -467,9 +467,10 @@ impl Pipeline {
     /// One pass over chunks of spheres evaluates the listed pairs whose lower sphere is in
     /// the chunk, then the chunk's wall contacts. It selects the touching pairs first and
     /// evaluates them [`LANES`] at a time ([`kernel`]). Each chunk sums the forces and
-    /// torques of its pairs densely over its own spheres and the higher spheres within
-    /// [`HALO`] above it (the neighbours of a spatially ordered packing); a share for a
-    /// sphere further up goes to the chunk's far list. A second pass over chunks of bodies
+    /// torques of its pairs densely over its own spheres and the window of higher spheres
+    /// its pairs reach (at most [`HALO`]: the neighbours of a packing ordered in space; none
+    /// when the window would be far larger than the chunk's contacts); a share for a sphere
+    /// beyond goes to the chunk's far list. A second pass over chunks of bodies
     /// adds up each sphere's sums (own chunk, lower chunks that reach it, far shares, in
     /// that order), sums each body's spheres, adds gravity and kicks. Compared with a
     /// buffer slot per pair, read back through a reverse index, this keeps the writes of
