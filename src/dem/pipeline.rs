@@ -574,7 +574,7 @@ impl Pipeline {
                 // of shares it would take (in a packing not ordered in space the partners are
                 // scattered: their shares go to the far list instead). The bound comes from
                 // the list, not from the touching pairs: tracking it in the selection loop
-                // slowed that loop by a fifth.
+                // made the whole spheres-20k step a fifth slower.
                 let top = pj[base..end]
                     .iter()
                     .map(|&j| j as usize + 1)
