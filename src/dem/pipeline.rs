@@ -30,6 +30,9 @@ use super::neighbor::{split_by_sphere_chunks, NeighborScratch, SPHERE_CHUNK};
 use super::world::{arm_of, World};
 
 const BODY_CHUNK: usize = 512;
+/// Worlds with fewer spheres than this step on the calling thread alone (see
+/// [`Pipeline::serial_below`]).
+pub const SERIAL_BELOW: usize = 6000;
 /// How far above its own spheres a chunk of the contact pass sums the higher spheres'
 /// shares densely; shares for spheres beyond go to its list of far shares.
 const HALO: usize = 2 * SPHERE_CHUNK;
@@ -178,6 +181,12 @@ pub struct Pipeline {
     /// Time the parts of each step into [`EngineStats::phases`] (off by default; a
     /// profile costs a clock read per part, tens of nanoseconds a step).
     pub profile: bool,
+    /// A world with fewer spheres than this is stepped on the calling thread alone (default
+    /// [`SERIAL_BELOW`]): its parallel passes are too short to pay for waking the other
+    /// workers. Measured on 2 cores: the small rig's column run (4,180 spheres) took 92 s on
+    /// one thread and 110 s on two, while `spheres-20k` runs 1.95 times faster on two. The
+    /// results are the same bits either way.
+    pub serial_below: usize,
 }
 
 impl Pipeline {
@@ -205,6 +214,7 @@ impl Pipeline {
             max_displacement: None,
             stats: EngineStats::default(),
             profile: false,
+            serial_below: SERIAL_BELOW,
         }
     }
 
@@ -243,6 +253,16 @@ impl Pipeline {
     pub fn install_with<R: Send>(&mut self, f: impl FnOnce(&mut Pipeline) -> R + Send) -> R {
         let pool = self.pool.clone();
         pool.install(|| f(self))
+    }
+
+    /// The least number of chunks a parallel pass hands to one job: all of them (so the
+    /// pass runs on the calling thread) for a world below [`Pipeline::serial_below`].
+    fn min_split(&self, world: &World) -> usize {
+        if world.spheres.len() < self.serial_below {
+            usize::MAX
+        } else {
+            1
+        }
     }
 
     /// Evaluates forces for the current state without moving anything (fills
@@ -308,6 +328,7 @@ impl Pipeline {
     fn kick_drift(&mut self, world: &mut World, dt: Real) -> Result<(), BlowUp> {
         let half = 0.5 * dt;
         let limit = world.params.max_step_displacement * world.min_radius();
+        let split = self.min_split(world);
         let nb = world.bodies.len();
         let offsets: Vec<usize> = (0..nb.div_ceil(BODY_CHUNK))
             .map(|c| world.bodies.first_sphere[c * BODY_CHUNK] as usize)
@@ -341,6 +362,7 @@ impl Pipeline {
             .zip(b.angular_velocity.par_chunks_mut(BODY_CHUNK))
             .zip(sx.into_par_iter().zip(sa).zip(sk).zip(sg))
             .enumerate()
+            .with_min_len(split)
             .map(|(c, (((((x, v), q), l), w), (((px, pa), pk), pg)))| {
                 let mut flag = BodyFlag::default();
                 let base = offsets[c];
@@ -496,6 +518,7 @@ impl Pipeline {
             tock(t, &mut self.stats.phases.rebuild);
         }
         let t_contacts = tick(self.profile);
+        let split = self.min_split(world);
         let n = world.spheres.len();
         let n_chunks = n.div_ceil(SPHERE_CHUNK);
         self.shares.resize_with(n_chunks, Vec::new);
@@ -536,6 +559,7 @@ impl Pipeline {
             .zip(hist_pieces)
             .zip(flag_pieces)
             .enumerate()
+            .with_min_len(split)
             .map(|(c, (((((acc, far), touching), wh), hist), flags))| {
                 let mut st = ChunkStats {
                     walls: vec![WallSum::default(); nw],
@@ -820,6 +844,7 @@ impl Pipeline {
             .zip(b.angular_momentum.par_chunks_mut(BODY_CHUNK))
             .zip(b.angular_velocity.par_chunks_mut(BODY_CHUNK))
             .enumerate()
+            .with_min_len(split)
             .for_each(|(c, ((((f, t), v), l), w))| {
                 for k in 0..f.len() {
                     let i = c * BODY_CHUNK + k;

@@ -5,8 +5,10 @@
 //! same in every run: a pour of 100 Z clumps and 100 spheres into a cylinder, stepped a few
 //! thousand times through its first impacts on the floor and on each other, must end in
 //! bitwise identical states (equal `state_hash`, equal positions) with one thread, with two,
-//! and again with two. A different seed places the particles differently and must give a
-//! different state: the hash is not blind.
+//! again with two, and with two when the world is small enough to be stepped on the calling
+//! thread (`Pipeline::serial_below`; the other runs split the passes all the same). A
+//! different seed places the particles differently and must give a different state: the
+//! hash is not blind.
 
 use granlab::dem::{
     pour, BodyTemplate, CylinderRegion, Pipeline, PourParams, Shape, Wall, WallShape, World,
@@ -19,8 +21,9 @@ use super::support::material;
 const D: Real = 1.3e-3;
 const STEPS: u64 = 3000;
 
-/// The scene poured from `seed`, stepped `STEPS` times on `threads` threads.
-fn run(seed: u64, threads: usize) -> World {
+/// The scene poured from `seed`, stepped `STEPS` times on `threads` threads, with the
+/// parallel passes split even though the world is small (`split`), or not.
+fn run(seed: u64, threads: usize, split: bool) -> World {
     let mut world = World::new(WorldParams::default());
     let grain = world
         .add_material(material("resin", 1.0e7, 0.5, 0.5))
@@ -62,6 +65,7 @@ fn run(seed: u64, threads: usize) -> World {
     p.velocity = vector(0.2, -0.1, -0.8);
     pour(&mut world, s, grain, &region, &p).expect("room for the spheres");
     let mut pipeline = Pipeline::new(threads);
+    pipeline.serial_below = if split { 0 } else { usize::MAX };
     assert_eq!(pipeline.threads(), threads);
     pipeline.run(&mut world, STEPS).expect("no blow-up");
     world
@@ -69,10 +73,11 @@ fn run(seed: u64, threads: usize) -> World {
 
 #[test]
 fn same_seed_gives_bitwise_identical_states_on_any_number_of_threads() {
-    let one = run(5, 1);
-    let two = run(5, 2);
-    let again = run(5, 2);
-    let other = run(6, 2);
+    let one = run(5, 1, true);
+    let two = run(5, 2, true);
+    let again = run(5, 2, true);
+    let serial = run(5, 2, false);
+    let other = run(6, 2, true);
     println!(
         "determinism: {} bodies, {} spheres, {} touching pairs and {} wall contacts after {STEPS} \
          steps; hashes {:016x} {:016x} {:016x}, other seed {:016x}",
@@ -93,7 +98,12 @@ fn same_seed_gives_bitwise_identical_states_on_any_number_of_threads() {
     );
     assert_eq!(one.state_hash(), two.state_hash(), "1 thread vs 2 threads");
     assert_eq!(two.state_hash(), again.state_hash(), "2 threads, twice");
-    for (a, b) in [(&one, &two), (&two, &again)] {
+    assert_eq!(
+        two.state_hash(),
+        serial.state_hash(),
+        "2 threads, split vs on the calling thread"
+    );
+    for (a, b) in [(&one, &two), (&two, &again), (&two, &serial)] {
         assert!(a.bodies.position == b.bodies.position, "positions differ");
         assert!(
             a.bodies.angular_momentum == b.bodies.angular_momentum,

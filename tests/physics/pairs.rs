@@ -276,6 +276,7 @@ fn a_block_of_many_chunks_balances_in_any_sphere_order() {
     let (mut ordered, ordered_of) = sphere_block(side, None);
     let (mut shuffled, shuffled_of) = sphere_block(side, Some(&perm));
     let mut pipeline = Pipeline::new(2);
+    pipeline.serial_below = 0; // split the passes although the block is small
     for step in 0..5 {
         pipeline.step(&mut ordered).expect("no blow-up");
         pipeline.step(&mut shuffled).expect("no blow-up");
