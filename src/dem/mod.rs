@@ -20,6 +20,7 @@ pub mod contact;
 pub mod contact_list;
 pub mod error;
 pub(crate) mod kernel;
+pub(crate) mod lanes;
 pub mod mass;
 pub mod material;
 pub mod neighbor;

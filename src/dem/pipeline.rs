@@ -25,7 +25,7 @@ use crate::math::{Real, Rotation, Vector};
 use super::contact::hertz_mindlin;
 use super::error::BlowUp;
 use super::kernel::{self, PairBatch, PairResult, LANES};
-use super::material::MaterialId;
+use super::lanes::{self, Geo, Kin};
 use super::neighbor::{split_by_sphere_chunks, NeighborScratch, SPHERE_CHUNK};
 use super::world::{arm_of, World};
 
@@ -46,42 +46,22 @@ struct PairOut {
     torque: Vector,
 }
 
-/// What the contact loop reads of a sphere, packed so that a partner costs one or two
-/// records instead of six arrays: the geometry (32 bytes, read for every listed pair) and,
-/// for pairs that touch, the kinematics (one 64-byte cache line). Scratch, rewritten at
-/// every drift from the state in [`super::world::SphereSet`].
-#[derive(Clone, Copy, Debug, Default)]
-struct Geo {
-    x: Vector,
-    r: Real,
-}
-
-#[derive(Clone, Copy, Debug, Default)]
-#[repr(align(64))]
-struct Kin {
-    v: Vector,
-    w: Vector,
-    inv_m: Real,
-    material: MaterialId,
-}
-
-impl Kin {
-    fn of(world: &World, i: usize) -> (Geo, Kin) {
-        let s = &world.spheres;
-        let id = super::world::SphereId(i as u32);
-        (
-            Geo {
-                x: s.position[i],
-                r: s.radius[i],
-            },
-            Kin {
-                v: world.sphere_velocity(id),
-                w: world.sphere_angular_velocity(id),
-                inv_m: s.inv_body_mass[i],
-                material: s.material[i],
-            },
-        )
-    }
+/// A sphere's records from the world's state.
+fn records(world: &World, i: usize) -> (Geo, Kin) {
+    let s = &world.spheres;
+    let id = super::world::SphereId(i as u32);
+    (
+        Geo {
+            x: s.position[i],
+            r: s.radius[i],
+        },
+        Kin::new(
+            world.sphere_velocity(id),
+            world.sphere_angular_velocity(id),
+            s.inv_body_mass[i],
+            s.material[i],
+        ),
+    )
 }
 
 /// Per-wall sums of one chunk of spheres.
@@ -313,7 +293,7 @@ impl Pipeline {
             t.anchor += t.anchor_velocity * dt;
         }
         let interval = world.params.energy_check_interval;
-        let check = interval > 0 && world.step % interval == 0;
+        let check = interval > 0 && world.step.is_multiple_of(interval);
         self.forces(world, true, check)?;
         self.stats.steps += 1;
         if check {
@@ -393,12 +373,7 @@ impl Pipeline {
                             x: px[s0],
                             r: radius[g],
                         };
-                        pk[s0] = Kin {
-                            v: v[k],
-                            w: w[k],
-                            inv_m: inv_m[g],
-                            material: material[g],
-                        };
+                        pk[s0] = Kin::new(v[k], w[k], inv_m[g], material[g]);
                     } else {
                         // One rotation matrix per body is cheaper than a quaternion product
                         // per sphere.
@@ -417,12 +392,7 @@ impl Pipeline {
                                 r: radius[g],
                             };
                             let vs = v[k] + w[k].cross(&arm);
-                            pk[t] = Kin {
-                                v: vs,
-                                w: w[k],
-                                inv_m: inv_m[g],
-                                material: material[g],
-                            };
+                            pk[t] = Kin::new(vs, w[k], inv_m[g], material[g]);
                         }
                     }
                     if flag.non_finite.is_none() {
@@ -526,7 +496,7 @@ impl Pipeline {
         self.touching.resize_with(n_chunks, Vec::new);
         if !kick || self.kin.len() != n {
             let w: &World = world;
-            (self.geo, self.kin) = (0..n).map(|i| Kin::of(w, i)).unzip();
+            (self.geo, self.kin) = (0..n).map(|i| records(w, i)).unzip();
         }
         let (geo, kin) = (&self.geo, &self.kin);
         let nw = world.walls.len();
@@ -578,8 +548,19 @@ impl Pipeline {
                     let i = s0 + k;
                     let gi = &geo[i];
                     let (a, b) = (start[i] as usize, start[i + 1] as usize);
+                    // Ask early for what b. and c. will read (the pass waits on memory more
+                    // than on arithmetic): the springs a few pairs ahead, the sphere's wall
+                    // springs, and below, each partner's kinematics.
+                    if b > a {
+                        prefetch(&hist[(a + 8).min(end - 1) - base]);
+                    }
+                    if nw > 0 && mask[i] != 0 {
+                        prefetch(&wh[k * nw]);
+                    }
                     for p in a..b {
-                        let gj = &geo[pj[p] as usize];
+                        let j = pj[p] as usize;
+                        prefetch(&kin[j]);
+                        let gj = &geo[j];
                         let d = gj.x - gi.x;
                         let rs = gi.r + gj.r;
                         let touch = d.norm_squared() < rs * rs;
@@ -614,31 +595,12 @@ impl Pipeline {
                 let mut batch = PairBatch::default();
                 let mut res = PairResult::default();
                 for group in touching[..n_touch].chunks(LANES) {
-                    for l in 0..LANES {
+                    // A short last group repeats its last pair in the spare lanes.
+                    let picked: [lanes::Lane; LANES] = std::array::from_fn(|l| {
                         let (p, k) = group[l.min(group.len() - 1)];
-                        let (p, i) = (p as usize, s0 + k as usize);
-                        let j = pj[p] as usize;
-                        let (gi, gj, ki, kj) = (&geo[i], &geo[j], &kin[i], &kin[j]);
-                        let coeffs = mats.pair(ki.material, kj.material);
-                        let h = &hist[p - base];
-                        for a in 0..3 {
-                            batch.d[a][l] = gj.x[a] - gi.x[a];
-                            batch.vi[a][l] = ki.v[a];
-                            batch.vj[a][l] = kj.v[a];
-                            batch.wi[a][l] = ki.w[a];
-                            batch.wj[a][l] = kj.w[a];
-                            batch.h[a][l] = h[a];
-                        }
-                        batch.ri[l] = gi.r;
-                        batch.rj[l] = gj.r;
-                        batch.inv_mi[l] = ki.inv_m;
-                        batch.inv_mj[l] = kj.inv_m;
-                        batch.normal_factor[l] = coeffs.normal_factor;
-                        batch.normal_damping[l] = coeffs.normal_damping_factor;
-                        batch.tangential_factor[l] = coeffs.tangential_factor;
-                        batch.tangential_damping[l] = coeffs.tangential_damping_factor;
-                        batch.friction[l] = coeffs.friction;
-                    }
+                        ((s0 + k as usize) as u32, pj[p as usize], p - base as u32)
+                    });
+                    lanes::fill(&mut batch, &picked, geo, kin, hist, mats);
                     kernel::evaluate(&batch, dt, &mut res);
                     for (l, &(p, k)) in group.iter().enumerate() {
                         let (p, k) = (p as usize, k as usize);
@@ -685,7 +647,7 @@ impl Pipeline {
                     }
                     let (gi, ki) = (&geo[i], &kin[i]);
                     let (xi, vi, wi, ri) = (gi.x, ki.v, ki.w, gi.r);
-                    let (inv_mi, mat_i) = (ki.inv_m, ki.material);
+                    let (inv_mi, mat_i) = (ki.inv_m, ki.material());
                     let PairOut {
                         force: mut f,
                         torque: mut t,
@@ -1058,6 +1020,18 @@ pub(crate) fn rotate_free(
     let qn = Rotation::new_normalize(nalgebra::Quaternion::new(w, v.x, v.y, v.z));
     let wn = qn * lb.component_mul(inv_inertia);
     (qn, wn)
+}
+
+/// Asks the cache for the line holding `x` (a hint: no effect on results).
+#[inline(always)]
+fn prefetch<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        // SAFETY: SSE is part of every x86_64 target, and a prefetch never faults, whatever
+        // the address.
+        unsafe { _mm_prefetch::<_MM_HINT_T0>((x as *const T).cast()) };
+    }
 }
 
 /// Splits `data` at the given ascending offsets (the first is 0, the last `data.len()`)

@@ -1,0 +1,388 @@
+//! The packed sphere records of the contact pass, and how a batch's lanes are filled from
+//! them.
+//!
+//! The contact pass reads a sphere through two records instead of six arrays: [`Geo`]
+//! (centre and radius, read for every listed pair) and [`Kin`] (velocity, angular
+//! velocity, inverse mass and material: one 64-byte cache line, read for pairs that
+//! touch). [`fill`] copies eight touching pairs into the lanes of a
+//! [`PairBatch`]. On a CPU with AVX-512 it loads each record whole and transposes
+//! eight of them in registers (eight `Kin` lines become the eight lane vectors of
+//! `v`, `w` and the inverse mass; eight `Geo` records the lanes of the centre and
+//! radius), instead of 27 scalar loads and stores per pair; elsewhere it copies field
+//! by field. Both only move bits (the centre difference is one subtraction per lane,
+//! as in the scalar law), so the batch is bitwise the same either way; a unit test
+//! holds the two to that.
+
+use crate::math::{Real, Vector};
+
+use super::kernel::{PairBatch, LANES};
+use super::material::{MaterialId, MaterialSet};
+
+/// What the contact pass reads of a sphere for every listed pair: its centre and radius.
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C)]
+pub(crate) struct Geo {
+    pub x: Vector,
+    pub r: Real,
+}
+
+/// What the contact pass reads of a sphere that touches: velocity of its centre, angular
+/// velocity of its body, inverse body mass and material, in one cache line with no padding
+/// (the material takes a whole 8-byte slot, so that the line can be loaded as one vector).
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(64))]
+pub(crate) struct Kin {
+    pub v: Vector,
+    pub w: Vector,
+    pub inv_m: Real,
+    material: u64,
+}
+
+impl Kin {
+    pub fn new(v: Vector, w: Vector, inv_m: Real, material: MaterialId) -> Kin {
+        Kin {
+            v,
+            w,
+            inv_m,
+            material: material.0 as u64,
+        }
+    }
+
+    pub fn material(&self) -> MaterialId {
+        MaterialId(self.material as u16)
+    }
+}
+
+/// One lane of a batch: sphere `i`, sphere `j` (`j`'s centre minus `i`'s is the pair's
+/// separation) and the pair's index in the history slice.
+pub(crate) type Lane = (u32, u32, u32);
+
+/// Fills every lane of `b` from the records of its pair (see the module doc).
+///
+/// Panics if an index is out of range of its slice (an internal error: the pass builds
+/// the lanes from its own lists).
+pub(crate) fn fill(
+    b: &mut PairBatch,
+    lanes: &[Lane; LANES],
+    geo: &[Geo],
+    kin: &[Kin],
+    hist: &[Vector],
+    mats: &MaterialSet,
+) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            let n = geo.len().min(kin.len());
+            assert!(
+                lanes.iter().all(|&(i, j, h)| (i as usize) < n
+                    && (j as usize) < n
+                    && (h as usize) < hist.len()),
+                "batch lane out of range"
+            );
+            assert!(
+                hist.len() < (i32::MAX / 3) as usize,
+                "history too long to gather"
+            );
+            // SAFETY: the CPU has AVX-512F, and every index was checked above.
+            unsafe { fill_avx512(b, lanes, geo, kin, hist, mats) };
+            return;
+        }
+    }
+    fill_fields(b, lanes, geo, kin, hist, mats);
+}
+
+/// [`fill`], field by field.
+fn fill_fields(
+    b: &mut PairBatch,
+    lanes: &[Lane; LANES],
+    geo: &[Geo],
+    kin: &[Kin],
+    hist: &[Vector],
+    mats: &MaterialSet,
+) {
+    for (l, &(i, j, h)) in lanes.iter().enumerate() {
+        let (i, j, h) = (i as usize, j as usize, h as usize);
+        let (gi, gj, ki, kj) = (&geo[i], &geo[j], &kin[i], &kin[j]);
+        let h = &hist[h];
+        for a in 0..3 {
+            b.d[a][l] = gj.x[a] - gi.x[a];
+            b.vi[a][l] = ki.v[a];
+            b.vj[a][l] = kj.v[a];
+            b.wi[a][l] = ki.w[a];
+            b.wj[a][l] = kj.w[a];
+            b.h[a][l] = h[a];
+        }
+        b.ri[l] = gi.r;
+        b.rj[l] = gj.r;
+        b.inv_mi[l] = ki.inv_m;
+        b.inv_mj[l] = kj.inv_m;
+        set_coeffs(b, l, mats, ki.material(), kj.material());
+    }
+}
+
+/// Lane `l`'s contact coefficients, of materials `a` and `b`.
+#[inline(always)]
+fn set_coeffs(b: &mut PairBatch, l: usize, mats: &MaterialSet, mi: MaterialId, mj: MaterialId) {
+    let c = mats.pair(mi, mj);
+    b.normal_factor[l] = c.normal_factor;
+    b.normal_damping[l] = c.normal_damping_factor;
+    b.tangential_factor[l] = c.tangential_factor;
+    b.tangential_damping[l] = c.tangential_damping_factor;
+    b.friction[l] = c.friction;
+}
+
+/// [`fill`] with AVX-512 loads and in-register transposes.
+///
+/// # Safety
+/// The CPU must have AVX-512F, and every index of `lanes` must be in range: `i` and `j`
+/// of `geo` and `kin`, the history index of `hist` (whose length times 3 fits an `i32`).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn fill_avx512(
+    b: &mut PairBatch,
+    lanes: &[Lane; LANES],
+    geo: &[Geo],
+    kin: &[Kin],
+    hist: &[Vector],
+    mats: &MaterialSet,
+) {
+    use std::arch::x86_64::*;
+    let kp = kin.as_ptr().cast::<f64>();
+    let gp = geo.as_ptr().cast::<f64>();
+    let hp = hist.as_ptr().cast::<f64>();
+    // SAFETY (all the loads below): the indices are in range (the caller's contract), a
+    // `Kin` is 8 f64 slots on a 64-byte boundary, a `Geo` 4 and a `Vector` 3, all `repr(C)`
+    // with no padding.
+    let (kin_i, kin_j, geo_i, geo_j) = unsafe {
+        let mut ri = [_mm512_setzero_pd(); LANES];
+        let mut rj = [_mm512_setzero_pd(); LANES];
+        let mut gi = [_mm256_setzero_pd(); LANES];
+        let mut gj = [_mm256_setzero_pd(); LANES];
+        for l in 0..LANES {
+            let (i, j, _) = lanes[l];
+            ri[l] = _mm512_load_pd(kp.add(i as usize * 8));
+            rj[l] = _mm512_load_pd(kp.add(j as usize * 8));
+            gi[l] = _mm256_loadu_pd(gp.add(i as usize * 4));
+            gj[l] = _mm256_loadu_pd(gp.add(j as usize * 4));
+        }
+        (
+            transpose_8x8(ri),
+            transpose_8x8(rj),
+            transpose_8x4(gi),
+            transpose_8x4(gj),
+        )
+    };
+    let store = |dst: &mut [Real; LANES], v: __m512d| {
+        // SAFETY: `dst` is 8 f64s.
+        unsafe { _mm512_storeu_pd(dst.as_mut_ptr(), v) }
+    };
+    for a in 0..3 {
+        store(&mut b.vi[a], kin_i[a]);
+        store(&mut b.vj[a], kin_j[a]);
+        store(&mut b.wi[a], kin_i[3 + a]);
+        store(&mut b.wj[a], kin_j[3 + a]);
+        store(&mut b.d[a], _mm512_sub_pd(geo_j[a], geo_i[a]));
+    }
+    store(&mut b.inv_mi, kin_i[6]);
+    store(&mut b.inv_mj, kin_j[6]);
+    store(&mut b.ri, geo_i[3]);
+    store(&mut b.rj, geo_j[3]);
+    // The tangential springs: three gathers of one component each.
+    let h = _mm256_setr_epi32(
+        lanes[0].2 as i32,
+        lanes[1].2 as i32,
+        lanes[2].2 as i32,
+        lanes[3].2 as i32,
+        lanes[4].2 as i32,
+        lanes[5].2 as i32,
+        lanes[6].2 as i32,
+        lanes[7].2 as i32,
+    );
+    let h3 = _mm256_mullo_epi32(h, _mm256_set1_epi32(3));
+    for a in 0..3 {
+        let idx = _mm256_add_epi32(h3, _mm256_set1_epi32(a as i32));
+        // SAFETY: `h * 3 + a` indexes component `a` of `hist[h]`, in range.
+        let v = unsafe { _mm512_i32gather_pd::<8>(idx, hp) };
+        store(&mut b.h[a], v);
+    }
+    // The coefficients: one lookup when every lane has the same two materials (the common
+    // case), else one per lane.
+    let (mi, mj) = (_mm512_castpd_si512(kin_i[7]), _mm512_castpd_si512(kin_j[7]));
+    let (mi0, mj0) = (
+        _mm_cvtsi128_si64(_mm512_castsi512_si128(mi)),
+        _mm_cvtsi128_si64(_mm512_castsi512_si128(mj)),
+    );
+    let same = _mm512_cmpeq_epi64_mask(mi, _mm512_set1_epi64(mi0))
+        & _mm512_cmpeq_epi64_mask(mj, _mm512_set1_epi64(mj0));
+    if same == 0xff {
+        let c = mats.pair(MaterialId(mi0 as u16), MaterialId(mj0 as u16));
+        b.normal_factor = [c.normal_factor; LANES];
+        b.normal_damping = [c.normal_damping_factor; LANES];
+        b.tangential_factor = [c.tangential_factor; LANES];
+        b.tangential_damping = [c.tangential_damping_factor; LANES];
+        b.friction = [c.friction; LANES];
+    } else {
+        for (l, &(i, j, _)) in lanes.iter().enumerate() {
+            let (ki, kj) = (&kin[i as usize], &kin[j as usize]);
+            set_coeffs(b, l, mats, ki.material(), kj.material());
+        }
+    }
+}
+
+/// Rows `r[0..8]` of 8 f64 each to columns: `out[c][l] = r[l][c]`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[inline]
+fn transpose_8x8(r: [std::arch::x86_64::__m512d; 8]) -> [std::arch::x86_64::__m512d; 8] {
+    use std::arch::x86_64::*;
+    // Pairs of rows interleaved: t0 = r0[0] r1[0] r0[2] r1[2] r0[4] r1[4] r0[6] r1[6], ...
+    let t0 = _mm512_unpacklo_pd(r[0], r[1]);
+    let t1 = _mm512_unpackhi_pd(r[0], r[1]);
+    let t2 = _mm512_unpacklo_pd(r[2], r[3]);
+    let t3 = _mm512_unpackhi_pd(r[2], r[3]);
+    let t4 = _mm512_unpacklo_pd(r[4], r[5]);
+    let t5 = _mm512_unpackhi_pd(r[4], r[5]);
+    let t6 = _mm512_unpacklo_pd(r[6], r[7]);
+    let t7 = _mm512_unpackhi_pd(r[6], r[7]);
+    // 128-bit blocks of four rows: u0 = (r0 r1)[0] (r0 r1)[4] (r2 r3)[0] (r2 r3)[4], ...
+    let u0 = _mm512_shuffle_f64x2::<0b10_00_10_00>(t0, t2);
+    let u1 = _mm512_shuffle_f64x2::<0b11_01_11_01>(t0, t2);
+    let u2 = _mm512_shuffle_f64x2::<0b10_00_10_00>(t1, t3);
+    let u3 = _mm512_shuffle_f64x2::<0b11_01_11_01>(t1, t3);
+    let u4 = _mm512_shuffle_f64x2::<0b10_00_10_00>(t4, t6);
+    let u5 = _mm512_shuffle_f64x2::<0b11_01_11_01>(t4, t6);
+    let u6 = _mm512_shuffle_f64x2::<0b10_00_10_00>(t5, t7);
+    let u7 = _mm512_shuffle_f64x2::<0b11_01_11_01>(t5, t7);
+    [
+        _mm512_shuffle_f64x2::<0b10_00_10_00>(u0, u4),
+        _mm512_shuffle_f64x2::<0b10_00_10_00>(u2, u6),
+        _mm512_shuffle_f64x2::<0b10_00_10_00>(u1, u5),
+        _mm512_shuffle_f64x2::<0b10_00_10_00>(u3, u7),
+        _mm512_shuffle_f64x2::<0b11_01_11_01>(u0, u4),
+        _mm512_shuffle_f64x2::<0b11_01_11_01>(u2, u6),
+        _mm512_shuffle_f64x2::<0b11_01_11_01>(u1, u5),
+        _mm512_shuffle_f64x2::<0b11_01_11_01>(u3, u7),
+    ]
+}
+
+/// Rows `r[0..8]` of 4 f64 each to columns: `out[c][l] = r[l][c]`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[inline]
+fn transpose_8x4(r: [std::arch::x86_64::__m256d; 8]) -> [std::arch::x86_64::__m512d; 4] {
+    use std::arch::x86_64::*;
+    let pair = |a: __m256d, b: __m256d| _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(a), b);
+    let (a, b, c, d) = (
+        pair(r[0], r[1]),
+        pair(r[2], r[3]),
+        pair(r[4], r[5]),
+        pair(r[6], r[7]),
+    );
+    // Of rows 0-3: columns 0 and 1 (xy), then 2 and 3 (zr); likewise of rows 4-7.
+    let xy = _mm512_setr_epi64(0, 4, 8, 12, 1, 5, 9, 13);
+    let zr = _mm512_setr_epi64(2, 6, 10, 14, 3, 7, 11, 15);
+    let p = _mm512_permutex2var_pd(a, xy, b);
+    let q = _mm512_permutex2var_pd(a, zr, b);
+    let p2 = _mm512_permutex2var_pd(c, xy, d);
+    let q2 = _mm512_permutex2var_pd(c, zr, d);
+    [
+        _mm512_shuffle_f64x2::<0b01_00_01_00>(p, p2),
+        _mm512_shuffle_f64x2::<0b11_10_11_10>(p, p2),
+        _mm512_shuffle_f64x2::<0b01_00_01_00>(q, q2),
+        _mm512_shuffle_f64x2::<0b11_10_11_10>(q, q2),
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dem::material::Material;
+    use rand::{RngExt, SeedableRng};
+
+    fn bits(b: &PairBatch) -> Vec<u64> {
+        let mut v = Vec::new();
+        let mut push = |l: &[Real; LANES]| v.extend(l.iter().map(|x| x.to_bits()));
+        for a in 0..3 {
+            push(&b.d[a]);
+            push(&b.vi[a]);
+            push(&b.vj[a]);
+            push(&b.wi[a]);
+            push(&b.wj[a]);
+            push(&b.h[a]);
+        }
+        for l in [
+            &b.ri,
+            &b.rj,
+            &b.inv_mi,
+            &b.inv_mj,
+            &b.normal_factor,
+            &b.normal_damping,
+            &b.tangential_factor,
+            &b.tangential_damping,
+            &b.friction,
+        ] {
+            push(l);
+        }
+        v
+    }
+
+    /// Whatever the CPU, [`fill`] gives bitwise the lanes that the field-by-field copy
+    /// gives, with one material and with several mixed in a batch.
+    #[test]
+    fn the_fast_fill_moves_the_same_bits() {
+        let mut mats = MaterialSet::default();
+        for (k, mu) in [0.5, 0.3, 0.0].into_iter().enumerate() {
+            mats.add(Material {
+                name: format!("m{k}"),
+                young: 1e7 * (k + 1) as Real,
+                poisson: 0.3,
+                density: 1170.0,
+                friction: mu,
+                restitution: 0.5,
+            })
+            .expect("valid material");
+        }
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
+        let mut r = |s: Real| (rng.random::<Real>() - 0.5) * s;
+        let n = 300;
+        let mut geo = Vec::new();
+        let mut kin = Vec::new();
+        let mut hist = Vec::new();
+        for k in 0..n {
+            geo.push(Geo {
+                x: Vector::new(r(1.0), r(1.0), r(1.0)),
+                r: 1e-3 + r(1e-3).abs(),
+            });
+            let mixed = if k % 7 == 0 { (k / 7) % 3 } else { 0 };
+            kin.push(Kin::new(
+                Vector::new(r(2.0), r(2.0), r(2.0)),
+                Vector::new(r(50.0), r(50.0), r(50.0)),
+                1.0 / (1e-6 + r(1e-6).abs()),
+                MaterialId(mixed as u16),
+            ));
+            hist.push(Vector::new(r(1e-5), r(1e-5), r(1e-5)));
+        }
+        let mut pick = rand_pcg::Pcg64::seed_from_u64(11);
+        for batch in 0..200 {
+            // Even batches: one material throughout (the broadcast path); odd: mixed.
+            let mut lanes = [(0, 0, 0); LANES];
+            for lane in lanes.iter_mut() {
+                loop {
+                    *lane = (
+                        pick.random_range(0..n) as u32,
+                        pick.random_range(0..n) as u32,
+                        pick.random_range(0..n) as u32,
+                    );
+                    let plain = |k: u32| kin[k as usize].material() == MaterialId(0);
+                    if batch % 2 == 1 || (plain(lane.0) && plain(lane.1)) {
+                        break;
+                    }
+                }
+            }
+            let (mut fast, mut slow) = (PairBatch::default(), PairBatch::default());
+            fill(&mut fast, &lanes, &geo, &kin, &hist, &mats);
+            fill_fields(&mut slow, &lanes, &geo, &kin, &hist, &mats);
+            assert_eq!(bits(&fast), bits(&slow), "batch {batch}");
+        }
+    }
+}
