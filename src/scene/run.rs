@@ -140,7 +140,7 @@ struct Sampler {
 impl Sampler {
     fn due(&self, world: &World) -> bool {
         match self.sampling {
-            Sampling::Steps(n) => world.step % n == 0,
+            Sampling::Steps(n) => world.step.is_multiple_of(n),
             Sampling::Interval(_) => world.time >= self.next_time - 0.5 * world.params.dt,
         }
     }
@@ -325,7 +325,7 @@ impl Scene {
             sampler.taken(&self.world);
             summary.samples += 1;
         }
-        if self.world.step % 1000 == 0 {
+        if self.world.step.is_multiple_of(1000) {
             sink.progress(&self.world);
         }
         Ok(())

@@ -80,7 +80,7 @@ fn a_poured_pile_of_z_clumps_comes_to_rest_on_the_floor() {
     let settled = loop {
         pipeline.run(&mut world, 500).expect("no blow-up");
         let ke = kinetic_energy(&world) / n;
-        if world.step % 5000 == 0 {
+        if world.step.is_multiple_of(5000) {
             let f = world.walls.get(floor).force;
             println!(
                 "pile: t = {:.4} s, KE/clump {ke:.3e} J, floor {:.5} of the weight, {} contacts",
