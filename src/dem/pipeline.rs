@@ -29,6 +29,7 @@ use super::lanes::{self, Geo, Kin};
 use super::neighbor::{split_by_sphere_chunks, NeighborScratch, SPHERE_CHUNK};
 use super::world::{arm_of, World};
 
+/// Most bodies in a chunk of the body passes (see [`body_chunk`]).
 const BODY_CHUNK: usize = 512;
 /// Worlds with fewer spheres than this step on the calling thread alone (see
 /// [`Pipeline::serial_below`]).
@@ -310,8 +311,9 @@ impl Pipeline {
         let limit = world.params.max_step_displacement * world.min_radius();
         let split = self.min_split(world);
         let nb = world.bodies.len();
-        let offsets: Vec<usize> = (0..nb.div_ceil(BODY_CHUNK))
-            .map(|c| world.bodies.first_sphere[c * BODY_CHUNK] as usize)
+        let chunk = body_chunk(world);
+        let offsets: Vec<usize> = (0..nb.div_ceil(chunk))
+            .map(|c| world.bodies.first_sphere[c * chunk] as usize)
             .chain(std::iter::once(world.spheres.len()))
             .collect();
         let reference = world.contacts.reference_positions();
@@ -335,11 +337,11 @@ impl Pipeline {
         let (first, count) = (&b.first_sphere, &b.sphere_count);
         let flags: Vec<BodyFlag> = b
             .position
-            .par_chunks_mut(BODY_CHUNK)
-            .zip(b.velocity.par_chunks_mut(BODY_CHUNK))
-            .zip(b.orientation.par_chunks_mut(BODY_CHUNK))
-            .zip(b.angular_momentum.par_chunks_mut(BODY_CHUNK))
-            .zip(b.angular_velocity.par_chunks_mut(BODY_CHUNK))
+            .par_chunks_mut(chunk)
+            .zip(b.velocity.par_chunks_mut(chunk))
+            .zip(b.orientation.par_chunks_mut(chunk))
+            .zip(b.angular_momentum.par_chunks_mut(chunk))
+            .zip(b.angular_velocity.par_chunks_mut(chunk))
             .zip(sx.into_par_iter().zip(sa).zip(sk).zip(sg))
             .enumerate()
             .with_min_len(split)
@@ -347,7 +349,7 @@ impl Pipeline {
                 let mut flag = BodyFlag::default();
                 let base = offsets[c];
                 for k in 0..x.len() {
-                    let i = c * BODY_CHUNK + k;
+                    let i = c * chunk + k;
                     v[k] += force[i] * (half * inv_mass[i]);
                     let step = v[k] * dt;
                     x[k] += step;
@@ -795,21 +797,22 @@ impl Pipeline {
                     .unwrap_or(c)
             })
             .collect();
+        let chunk = body_chunk(world);
         let b = &mut world.bodies;
         let (first, count, mass) = (&b.first_sphere, &b.sphere_count, &b.mass);
         let (q, inv_inertia, inv_mass, iso) =
             (&b.orientation, &b.inv_inertia, &b.inv_mass, &b.isotropic);
         b.force
-            .par_chunks_mut(BODY_CHUNK)
-            .zip(b.torque.par_chunks_mut(BODY_CHUNK))
-            .zip(b.velocity.par_chunks_mut(BODY_CHUNK))
-            .zip(b.angular_momentum.par_chunks_mut(BODY_CHUNK))
-            .zip(b.angular_velocity.par_chunks_mut(BODY_CHUNK))
+            .par_chunks_mut(chunk)
+            .zip(b.torque.par_chunks_mut(chunk))
+            .zip(b.velocity.par_chunks_mut(chunk))
+            .zip(b.angular_momentum.par_chunks_mut(chunk))
+            .zip(b.angular_velocity.par_chunks_mut(chunk))
             .enumerate()
             .with_min_len(split)
             .for_each(|(c, ((((f, t), v), l), w))| {
                 for k in 0..f.len() {
-                    let i = c * BODY_CHUNK + k;
+                    let i = c * chunk + k;
                     let s0 = first[i] as usize;
                     let mut fb = Vector::zeros();
                     let mut tb = Vector::zeros();
@@ -935,6 +938,21 @@ impl Pipeline {
         world.energy_reference = Some((world.step, e, work));
         Ok(())
     }
+}
+
+/// Bodies per chunk of the body passes: about [`SPHERE_CHUNK`] spheres' worth, at least 16
+/// and at most [`BODY_CHUNK`] bodies (512 plain spheres; 46 Z clumps of 22 spheres), so that
+/// a world of clumps splits into as many chunks as one of spheres. A thread that is held up
+/// (on a busy host, a virtual CPU the hypervisor takes away) then holds up a small piece of
+/// the pass, not half of it. The size changes no result: the body passes treat each body on
+/// its own, and a raised flag is the one of the lowest body in any chunking.
+fn body_chunk(world: &World) -> usize {
+    let per_body = world
+        .spheres
+        .len()
+        .div_ceil(world.bodies.len().max(1))
+        .max(1);
+    (SPHERE_CHUNK / per_body).clamp(16, BODY_CHUNK)
 }
 
 /// The first body (lowest index) whose velocity, position or angular momentum is not
