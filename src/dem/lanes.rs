@@ -120,7 +120,7 @@ fn fill_fields(
     }
 }
 
-/// Lane `l`'s contact coefficients, of materials `a` and `b`.
+/// Lane `l`'s contact coefficients, of materials `mi` and `mj`.
 #[inline(always)]
 fn set_coeffs(b: &mut PairBatch, l: usize, mats: &MaterialSet, mi: MaterialId, mj: MaterialId) {
     let c = mats.pair(mi, mj);
