@@ -133,11 +133,15 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
     let rebuilds0 = pipeline.stats.rebuilds;
     pipeline.profile = args.profile;
     pipeline.stats.phases = Default::default();
+    let cpu0 = cpu_times();
     let t0 = Instant::now();
     pipeline
         .run(&mut world, args.steps)
         .map_err(|e| Failure::Run(format!("bench: {}: {e}", scene.name())))?;
     let wall = t0.elapsed().as_secs_f64();
+    let cpu = cpu0
+        .zip(cpu_times())
+        .and_then(|(a, b)| CpuShares::between(&a, &b));
     let rate = (n as f64 * args.steps as f64) / wall;
     println!(
         "threads={} dt={:.3e} rebuilds={} kinetic_energy={:.4e}",
@@ -159,6 +163,14 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
             per(std::time::Duration::from_secs_f64(wall).saturating_sub(timed))
         );
     }
+    if let Some(c) = cpu {
+        // On a shared host (a VM) the same binary can run twice as slow from one minute to
+        // the next: this says how busy the machine was while the bench ran.
+        println!(
+            "cpu_during_run: user={:.0}% system={:.0}% idle={:.0}% steal={:.0}% (all CPUs, /proc/stat)",
+            c.user, c.system, c.idle, c.steal
+        );
+    }
     println!(
         "contacts={} contacts_per_sphere={:.4} wall_contacts={}",
         world.contacts.touching,
@@ -175,4 +187,85 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
         world.state_hash()
     );
     Ok(())
+}
+
+/// Time the CPUs spent in each state, summed over all CPUs, in clock ticks: `user nice system
+/// idle iowait irq softirq steal`, the first eight fields of `/proc/stat`'s `cpu` line.
+type CpuTicks = [u64; 8];
+
+/// [`CpuTicks`] now, where the system has a `/proc/stat` (Linux).
+fn cpu_times() -> Option<CpuTicks> {
+    parse_cpu_line(&std::fs::read_to_string("/proc/stat").ok()?)
+}
+
+/// The ticks of the `cpu` line (the first) of `/proc/stat`'s text.
+fn parse_cpu_line(text: &str) -> Option<CpuTicks> {
+    let mut fields = text.lines().next()?.split_whitespace();
+    if fields.next()? != "cpu" {
+        return None;
+    }
+    let mut ticks = [0; 8];
+    for t in ticks.iter_mut() {
+        *t = fields.next()?.parse().ok()?;
+    }
+    Some(ticks)
+}
+
+/// How the CPUs' time between two readings divided, in percent.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct CpuShares {
+    /// User code (with niced).
+    user: f64,
+    /// The kernel (with interrupts).
+    system: f64,
+    /// Idle (with waiting for I/O).
+    idle: f64,
+    /// Taken by the hypervisor for other guests while this one had work.
+    steal: f64,
+}
+
+impl CpuShares {
+    /// The shares from reading `a` to reading `b`; None when no tick passed.
+    fn between(a: &CpuTicks, b: &CpuTicks) -> Option<CpuShares> {
+        let d: Vec<f64> = a
+            .iter()
+            .zip(b)
+            .map(|(x, y)| y.saturating_sub(*x) as f64)
+            .collect();
+        let total: f64 = d.iter().sum();
+        if total <= 0.0 {
+            return None;
+        }
+        let pct = |x: f64| 100.0 * x / total;
+        Some(CpuShares {
+            user: pct(d[0] + d[1]),
+            system: pct(d[2] + d[5] + d[6]),
+            idle: pct(d[3] + d[4]),
+            steal: pct(d[7]),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_cpu_line_of_proc_stat_is_read_and_divided() {
+        let a = "cpu  100 0 10 50 0 0 0 40 0 0\ncpu0 50 0 5 25 0 0 0 20 0 0\n";
+        let b = "cpu  160 10 20 70 10 5 5 60 0 0\n";
+        let (a, b) = (parse_cpu_line(a).unwrap(), parse_cpu_line(b).unwrap());
+        assert_eq!(a, [100, 0, 10, 50, 0, 0, 0, 40]);
+        // Differences: user 60 + nice 10, system 10 + irq 5 + softirq 5, idle 20 + iowait
+        // 10, steal 20; 140 in all.
+        let s = CpuShares::between(&a, &b).unwrap();
+        let close = |x: f64, y: f64| (x - y).abs() < 1e-9;
+        assert!(close(s.user, 50.0), "{s:?}");
+        assert!(close(s.system, 100.0 * 20.0 / 140.0), "{s:?}");
+        assert!(close(s.idle, 100.0 * 30.0 / 140.0), "{s:?}");
+        assert!(close(s.steal, 100.0 * 20.0 / 140.0), "{s:?}");
+        assert_eq!(CpuShares::between(&a, &a), None);
+        assert_eq!(parse_cpu_line("intr 1 2 3\n"), None);
+        assert_eq!(parse_cpu_line("cpu 1 2 3\n"), None);
+    }
 }
