@@ -227,11 +227,7 @@ struct CpuShares {
 impl CpuShares {
     /// The shares from reading `a` to reading `b`; None when no tick passed.
     fn between(a: &CpuTicks, b: &CpuTicks) -> Option<CpuShares> {
-        let d: Vec<f64> = a
-            .iter()
-            .zip(b)
-            .map(|(x, y)| y.saturating_sub(*x) as f64)
-            .collect();
+        let d: [f64; 8] = std::array::from_fn(|k| b[k].saturating_sub(a[k]) as f64);
         let total: f64 = d.iter().sum();
         if total <= 0.0 {
             return None;
