@@ -35,6 +35,9 @@ pub struct ContactSet {
     pub(crate) pair_i: Vec<u32>,
     /// Higher sphere index of each pair.
     pub(crate) pair_j: Vec<u32>,
+    /// Per chunk of [`SPHERE_CHUNK`] spheres, one past the highest sphere its pairs reach
+    /// (0 for a chunk without pairs): a chunk's pairs touch no sphere at or above it.
+    pub(crate) chunk_top: Vec<u32>,
     /// Tangential spring displacement of each pair [m] (zero when not touching).
     pub(crate) history: Vec<Vector>,
     /// Per pair, whether its history may be non-zero (it touched at the last evaluation or
@@ -48,7 +51,8 @@ pub struct ContactSet {
     /// Tangential displacement of each sphere-wall contact, index `s * n_walls + w` [m].
     pub(crate) wall_history: Vec<Vector>,
     pub(crate) wall_history_walls: usize,
-    ref_position: Vec<Vector>,
+    /// Sphere positions at the last build (empty before the first).
+    pub(crate) ref_position: Vec<Vector>,
     ref_wall: Vec<Vector>,
     /// Which walls were active at the last build: a wall switched on (a fixture mounted)
     /// may have moved anywhere while it was off, so a change forces a rebuild.
@@ -142,9 +146,16 @@ impl ContactSet {
             .sqrt()
     }
 
-    /// Sphere positions at the last build (empty before the first).
-    pub(crate) fn reference_positions(&self) -> &[Vector] {
-        &self.ref_position
+    /// Fills [`ContactSet::chunk_top`] from `start` and `pair_j`.
+    fn set_chunk_tops(&mut self) {
+        let n = self.start.len().saturating_sub(1);
+        self.chunk_top = (0..n.div_ceil(SPHERE_CHUNK))
+            .map(|c| {
+                let (s0, s1) = (c * SPHERE_CHUNK, ((c + 1) * SPHERE_CHUNK).min(n));
+                let (a, b) = (self.start[s0] as usize, self.start[s1] as usize);
+                self.pair_j[a..b].iter().map(|&j| j + 1).max().unwrap_or(0)
+            })
+            .collect();
     }
 
     /// Rebuilds the pair list and the wall masks, carrying tangential history over.
@@ -225,6 +236,7 @@ impl ContactSet {
         self.start = new_start;
         self.pair_i = new_i;
         self.pair_j = new_j;
+        self.set_chunk_tops();
         self.history = new_hist;
         self.touched = touched;
         self.wall_mask = mask;
@@ -405,6 +417,7 @@ impl ContactSet {
         self.start = start;
         self.pair_i = pairs.iter().map(|p| p.0).collect();
         self.pair_j = pairs.iter().map(|p| p.1).collect();
+        self.set_chunk_tops();
         self.history = pairs.iter().map(|p| p.2).collect();
         self.wall_history_walls = walls;
         self.wall_history = wall_history;

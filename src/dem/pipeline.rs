@@ -17,6 +17,12 @@
 //! taken in a fixed order (within a chunk of spheres, the pairs in list order and then the
 //! walls; a sphere's sums from several chunks in chunk order): results are bitwise
 //! identical for any number of threads.
+//!
+//! Within one [`Pipeline::run`], each step but the last goes on from a body's second half
+//! kick to the next step's first half kick and drift while the body is in cache (the same
+//! operations in the same order as two passes; see [`Pipeline::forces`]); a step that checks
+//! the energy balance, or that has tethers to pull, ends at its kick as [`Pipeline::step`]
+//! always does, so that the state between calls is always a whole step's.
 
 use rayon::prelude::*;
 
@@ -26,8 +32,10 @@ use super::contact::hertz_mindlin;
 use super::error::BlowUp;
 use super::kernel::{self, PairBatch, PairResult, LANES};
 use super::lanes::{self, Geo, Kin};
+use super::material::{MaterialId, MaterialSet};
 use super::neighbor::{split_by_sphere_chunks, NeighborScratch, SPHERE_CHUNK};
-use super::world::{arm_of, World};
+use super::wall::Wall;
+use super::world::{arm_of, BodySet, SphereSet, World};
 
 /// Most bodies in a chunk of the body passes (see [`body_chunk`]).
 const BODY_CHUNK: usize = 512;
@@ -147,13 +155,22 @@ pub struct Pipeline {
     /// Per chunk of spheres, the shares of spheres beyond its halo: `(sphere, share)` in
     /// evaluation order.
     far: Vec<Vec<(u32, PairOut)>>,
-    /// Per chunk of spheres, the touching pairs `(pair, sphere in chunk)` of the step.
+    /// Per range of the sweep, the touching pairs `(pair, sphere in chunk)` of its chunk
+    /// at hand.
     touching: Vec<Vec<(u32, u32)>>,
-    /// The far shares grouped by sphere (CSR: `far_start`, `far_items`), in chunk order.
-    far_start: Vec<u32>,
-    far_items: Vec<PairOut>,
+    /// The far shares sorted by sphere (stably, so in chunk order for each), and the
+    /// counts of the sort.
+    far_sorted: Vec<(u32, PairOut)>,
+    far_at: Vec<u32>,
+    /// The spheres' records the next contact pass reads.
     geo: Vec<Geo>,
     kin: Vec<Kin>,
+    /// The records a drift fused with the contact pass writes, for the step after it.
+    geo_next: Vec<Geo>,
+    kin_next: Vec<Kin>,
+    /// The flags of a drift done with the last contact pass, for the next step to raise
+    /// (None: the next step drifts on its own).
+    pending_drift: Option<DriftFlags>,
     /// Largest sphere displacement since the last list build, measured by the last drift
     /// (None: measure it again).
     max_displacement: Option<Real>,
@@ -188,10 +205,13 @@ impl Pipeline {
             shares: Vec::new(),
             far: Vec::new(),
             touching: Vec::new(),
-            far_start: Vec::new(),
-            far_items: Vec::new(),
+            far_sorted: Vec::new(),
+            far_at: Vec::new(),
             geo: Vec::new(),
             kin: Vec::new(),
+            geo_next: Vec::new(),
+            kin_next: Vec::new(),
+            pending_drift: None,
             max_displacement: None,
             stats: EngineStats::default(),
             profile: false,
@@ -210,8 +230,10 @@ impl Pipeline {
         // cross-thread hand-off (tens of microseconds), as much as a small scene's step.
         let pool = self.pool.clone();
         pool.install(|| {
-            for _ in 0..steps {
-                self.step_inner(world)?;
+            // Each step but the last does the next one's drift with its contact pass.
+            self.pending_drift = None;
+            for k in 0..steps {
+                self.step_inner(world, k + 1 < steps)?;
             }
             Ok(())
         })
@@ -220,7 +242,8 @@ impl Pipeline {
     /// Advances the world by one step of [`World::dt`].
     pub fn step(&mut self, world: &mut World) -> Result<(), BlowUp> {
         let pool = self.pool.clone();
-        pool.install(|| self.step_inner(world))
+        self.pending_drift = None;
+        pool.install(|| self.step_inner(world, false))
     }
 
     /// Runs `f` on the pipeline's thread pool, so that the steps it takes enter the pool
@@ -250,12 +273,15 @@ impl Pipeline {
     /// `bodies.force`, `bodies.torque`, wall loads and contact counts).
     pub fn evaluate_forces(&mut self, world: &mut World) -> Result<(), BlowUp> {
         let pool = self.pool.clone();
-        let r = pool.install(|| self.forces(world, false, false));
+        self.pending_drift = None;
+        let r = pool.install(|| self.forces(world, false, false, false));
         world.forces_current = r.is_ok();
         r
     }
 
-    fn step_inner(&mut self, world: &mut World) -> Result<(), BlowUp> {
+    /// One step; with `more`, another follows in the same call, so the contact pass may do
+    /// its drift (see [`Pipeline::forces`]).
+    fn step_inner(&mut self, world: &mut World, more: bool) -> Result<(), BlowUp> {
         if world.bodies.is_empty() {
             // Nothing to integrate (an empty rig waiting for a pour): just the clock, the
             // walls and the tether anchors.
@@ -277,13 +303,17 @@ impl Pipeline {
         if !world.forces_current {
             // The state was set from outside: check it before a force evaluation spreads a
             // bad value to the neighbours, so that the body at fault is the one named.
+            self.pending_drift = None;
             check_finite(world)?;
-            self.forces(world, false, false)?;
+            self.forces(world, false, false, false)?;
             world.forces_current = true;
         }
         let dt = world.dt();
         let t = tick(self.profile);
-        self.kick_drift(world, dt)?;
+        match self.pending_drift.take() {
+            Some(flags) => flags.check(world, dt)?,
+            None => self.kick_drift(world, dt)?,
+        }
         tock(t, &mut self.stats.phases.kick_drift);
         world.time += dt;
         world.step += 1;
@@ -295,7 +325,10 @@ impl Pipeline {
         }
         let interval = world.params.energy_check_interval;
         let check = interval > 0 && world.step.is_multiple_of(interval);
-        self.forces(world, true, check)?;
+        // The energy check reads the full-step velocities, and a tether's pull is added
+        // after the pass: those steps end without the next drift.
+        let drift = more && !check && world.tethers.is_empty();
+        self.forces(world, true, check, drift)?;
         self.stats.steps += 1;
         if check {
             self.check_energy(world)?;
@@ -305,173 +338,91 @@ impl Pipeline {
 
     /// First half kick, drift, and the spheres' new positions, in one pass over chunks of
     /// bodies (a body's spheres are contiguous, so each chunk owns a range of spheres).
-    /// Returns nothing; raises the blow-up flags of the drift.
+    /// Raises the blow-up flags of the drift.
     fn kick_drift(&mut self, world: &mut World, dt: Real) -> Result<(), BlowUp> {
-        let half = 0.5 * dt;
-        let limit = world.params.max_step_displacement * world.min_radius();
         let split = self.min_split(world);
-        let nb = world.bodies.len();
         let chunk = body_chunk(world);
-        let offsets: Vec<usize> = (0..nb.div_ceil(chunk))
-            .map(|c| world.bodies.first_sphere[c * chunk] as usize)
-            .chain(std::iter::once(world.spheres.len()))
+        let (nb, n) = (world.bodies.len(), world.spheres.len());
+        self.kin.resize(n, Kin::default());
+        self.geo.resize(n, Geo::default());
+        let offsets: Vec<usize> = (0..=nb.div_ceil(chunk))
+            .map(|c| (c * chunk).min(nb))
             .collect();
-        let reference = world.contacts.reference_positions();
-        let track = reference.len() == world.spheres.len();
-        let s = &mut world.spheres;
-        let sx = split_at(&mut s.position, &offsets);
-        let sa = split_at(&mut s.arm, &offsets);
-        self.kin.resize(s.radius.len(), Kin::default());
-        self.geo.resize(s.radius.len(), Geo::default());
-        let sk = split_at(&mut self.kin, &offsets);
-        let sg = split_at(&mut self.geo, &offsets);
-        let (local, radius, inv_m, material) = (&s.local, &s.radius, &s.inv_body_mass, &s.material);
-        let b = &mut world.bodies;
-        let (inv_mass, inv_inertia, force, torque, iso) = (
-            &b.inv_mass,
-            &b.inv_inertia,
-            &b.force,
-            &b.torque,
-            &b.isotropic,
+        let limit = world.params.max_step_displacement * world.min_radius();
+        let moves = Moves {
+            gravity: Vector::zeros(),
+            visc: 0.0,
+            kick: false,
+            drift: true,
+        };
+        let World {
+            bodies,
+            spheres,
+            contacts,
+            ..
+        } = &mut *world;
+        let (inputs, pieces) = body_views_of(
+            bodies,
+            spheres,
+            &contacts.ref_position,
+            &offsets,
+            &mut self.geo,
+            &mut self.kin,
+            (dt, limit),
+            moves,
         );
-        let (first, count) = (&b.first_sphere, &b.sphere_count);
-        let flags: Vec<BodyFlag> = b
-            .position
-            .par_chunks_mut(chunk)
-            .zip(b.velocity.par_chunks_mut(chunk))
-            .zip(b.orientation.par_chunks_mut(chunk))
-            .zip(b.angular_momentum.par_chunks_mut(chunk))
-            .zip(b.angular_velocity.par_chunks_mut(chunk))
-            .zip(sx.into_par_iter().zip(sa).zip(sk).zip(sg))
-            .enumerate()
+        let track = inputs.track;
+        let flags: Vec<BodyFlag> = pieces
+            .into_par_iter()
             .with_min_len(split)
-            .map(|(c, (((((x, v), q), l), w), (((px, pa), pk), pg)))| {
+            .map(|mut m| {
                 let mut flag = BodyFlag::default();
-                let base = offsets[c];
-                for k in 0..x.len() {
-                    let i = c * chunk + k;
-                    v[k] += force[i] * (half * inv_mass[i]);
-                    let step = v[k] * dt;
-                    x[k] += step;
-                    l[k] += torque[i] * half;
-                    let s0 = first[i] as usize - base;
-                    let ns = count[i] as usize;
-                    if iso[i] {
-                        w[k] = l[k] * inv_inertia[i].x;
-                    } else {
-                        let (qn, wn) = rotate_free(&q[k], &l[k], &inv_inertia[i], dt);
-                        q[k] = qn;
-                        w[k] = wn;
-                    }
-                    if iso[i] && ns == 1 {
-                        // A plain sphere: its arm is the (zero) local offset, set once.
-                        let g = base + s0;
-                        px[s0] = x[k] + pa[s0];
-                        if track {
-                            flag.max_disp2 =
-                                flag.max_disp2.max((px[s0] - reference[g]).norm_squared());
-                        }
-                        pg[s0] = Geo {
-                            x: px[s0],
-                            r: radius[g],
-                        };
-                        pk[s0] = Kin::new(v[k], w[k], inv_m[g], material[g]);
-                    } else {
-                        // One rotation matrix per body is cheaper than a quaternion product
-                        // per sphere.
-                        let rot = q[k].to_rotation_matrix();
-                        for t in s0..s0 + ns {
-                            let g = base + t;
-                            let arm = rot * local[g];
-                            pa[t] = arm;
-                            px[t] = x[k] + arm;
-                            if track {
-                                flag.max_disp2 =
-                                    flag.max_disp2.max((px[t] - reference[g]).norm_squared());
-                            }
-                            pg[t] = Geo {
-                                x: px[t],
-                                r: radius[g],
-                            };
-                            let vs = v[k] + w[k].cross(&arm);
-                            pk[t] = Kin::new(vs, w[k], inv_m[g], material[g]);
-                        }
-                    }
-                    if flag.non_finite.is_none() {
-                        // A bad velocity also spoils the position: name the cause.
-                        let bad = if !v[k].iter().all(|c| c.is_finite()) {
-                            Some("velocity")
-                        } else if !x[k].iter().all(|c| c.is_finite()) {
-                            Some("position")
-                        } else if !l[k].iter().all(|c| c.is_finite()) {
-                            Some("angular momentum")
-                        } else {
-                            None
-                        };
-                        if let Some(what) = bad {
-                            flag.non_finite = Some((i as u32, what));
-                        }
-                    }
-                    let d2 = step.norm_squared();
-                    if d2 > limit * limit && flag.too_far.is_none() {
-                        flag.too_far = Some((i as u32, d2.sqrt()));
-                    }
+                for k in 0..m.x.len() {
+                    kick_drift_body(&inputs, &mut m, k, &mut flag);
                 }
                 flag
             })
             .collect();
-        self.max_displacement = if track {
-            Some(
-                flags
-                    .iter()
-                    .map(|f| f.max_disp2)
-                    .fold(0.0, Real::max)
-                    .sqrt(),
-            )
-        } else {
-            None
-        };
-        for f in &flags {
-            if let Some((body, quantity)) = f.non_finite {
-                return Err(BlowUp::NonFinite {
-                    step: world.step + 1,
-                    time: world.time + dt,
-                    body,
-                    quantity,
-                });
-            }
-        }
-        for f in &flags {
-            if let Some((body, distance)) = f.too_far {
-                return Err(BlowUp::StepDisplacement {
-                    step: world.step + 1,
-                    time: world.time + dt,
-                    body,
-                    distance,
-                    limit,
-                    fraction: world.params.max_step_displacement,
-                });
-            }
-        }
-        Ok(())
+        let flags = DriftFlags::merge(flags.iter());
+        self.max_displacement = track.then_some(flags.max_disp2.sqrt());
+        flags.check(world, dt)
     }
 
-    /// Contact forces at the current positions; with `kick`, the second half kick.
+    /// Contact forces at the current positions; with `kick`, the second half kick; with
+    /// `drift` too, the first half kick and drift of the next step (whose blow-up flags wait
+    /// in [`Pipeline::pending_drift`] for that step to report them).
     ///
-    /// One pass over chunks of spheres evaluates the listed pairs whose lower sphere is in
-    /// the chunk, then the chunk's wall contacts. It selects the touching pairs first and
+    /// The spheres' chunks are split into as many contiguous ranges as there are threads
+    /// (one when the world steps serially), of about equal work, and each thread sweeps its
+    /// range in order. For each chunk it evaluates the listed pairs whose lower sphere is
+    /// in the chunk, then the chunk's wall contacts. It selects the touching pairs first and
     /// evaluates them [`LANES`] at a time ([`kernel`]). Each chunk sums the forces and
     /// torques of its pairs densely over its own spheres and the window of higher spheres
     /// its pairs reach (at most [`HALO`]: the neighbours of a packing ordered in space; none
     /// when the window would be far larger than the chunk's contacts); a share for a sphere
-    /// beyond goes to the chunk's far list. A second pass over chunks of bodies
-    /// adds up each sphere's sums (own chunk, lower chunks that reach it, far shares, in
-    /// that order), sums each body's spheres, adds gravity and kicks. Compared with a
-    /// buffer slot per pair, read back through a reverse index, this keeps the writes of
-    /// the higher sphere's share in a small, cached window.
-    fn forces(&mut self, world: &mut World, kick: bool, want_energy: bool) -> Result<(), BlowUp> {
+    /// beyond goes to the chunk's far list. A pair only gives shares to spheres at or above
+    /// its chunk, so once a chunk is done, so are the sums of the bodies that end in it,
+    /// unless a chunk of a lower range reaches them (known from the list: the first chunks
+    /// of a range). The sweep then, while their data are still in cache, adds up each
+    /// sphere's sums (own chunk, lower chunks whose windows reach it, far shares, in that
+    /// order), sums each body's spheres, adds gravity, kicks and drifts; and hands the
+    /// window of a chunk whose bodies are all done on to the next chunk, still in cache.
+    /// The bodies a range had to leave are finished after all ranges, in the same way.
+    /// Every sum is taken in the same order whichever thread does it, and the drift writes
+    /// the records of the next step into a second buffer, so no range waits for another.
+    /// Compared with the separate passes over bodies this replaced (sums and kick, then the
+    /// next step's drift), the 4 MiB cache that cachegrind simulates misses 40 % fewer lines
+    /// on spheres-20k, and the step takes 9 % fewer instructions.
+    fn forces(
+        &mut self,
+        world: &mut World,
+        kick: bool,
+        want_energy: bool,
+        drift: bool,
+    ) -> Result<(), BlowUp> {
         let dt = world.dt();
         let skin = world.skin();
+        let drift = drift && kick;
         // The drift measured the displacements; a force evaluation outside a step measures.
         let moved = if kick {
             self.max_displacement.take()
@@ -491,222 +442,233 @@ impl Pipeline {
         }
         let t_contacts = tick(self.profile);
         let split = self.min_split(world);
+        let threads = self.threads();
         let n = world.spheres.len();
+        let nb = world.bodies.len();
         let n_chunks = n.div_ceil(SPHERE_CHUNK);
         self.shares.resize_with(n_chunks, Vec::new);
         self.far.resize_with(n_chunks, Vec::new);
-        self.touching.resize_with(n_chunks, Vec::new);
         if !kick || self.kin.len() != n {
             let w: &World = world;
             (self.geo, self.kin) = (0..n).map(|i| records(w, i)).unzip();
         }
-        let (geo, kin) = (&self.geo, &self.kin);
+        self.geo_next.resize(n, Geo::default());
+        self.kin_next.resize(n, Kin::default());
         let nw = world.walls.len();
         if nw == 0 {
             self.no_walls
                 .resize(n.div_ceil(SPHERE_CHUNK) * SPHERE_CHUNK, Vector::zeros());
         }
-
-        // 1. Per chunk of spheres: their pairs, then their wall contacts.
-        let mats = &world.materials;
-        let walls = &world.walls.walls;
-        let cs = &mut world.contacts;
-        let start = &cs.start;
-        let pj = &cs.pair_j;
-        let mask = &cs.wall_mask;
-        let hist_pieces = split_by_sphere_chunks(&mut cs.history, start);
-        let flag_pieces = split_by_sphere_chunks(&mut cs.touched, start);
-        let whist: &mut [Vector] = if nw == 0 {
-            &mut self.no_walls
-        } else {
-            &mut cs.wall_history
+        let limit = world.params.max_step_displacement * world.min_radius();
+        let moves = Moves {
+            gravity: world.params.gravity,
+            visc: world.params.viscous_damping,
+            kick,
+            drift,
         };
-        let wchunk = SPHERE_CHUNK * nw.max(1);
-        let chunk_stats: Vec<ChunkStats> = self
-            .shares
-            .par_iter_mut()
-            .zip(self.far.par_iter_mut())
-            .zip(self.touching.par_iter_mut())
-            .zip(whist.par_chunks_mut(wchunk))
-            .zip(hist_pieces)
-            .zip(flag_pieces)
-            .enumerate()
-            .with_min_len(split)
-            .map(|(c, (((((acc, far), touching), wh), hist), flags))| {
-                let mut st = ChunkStats {
-                    walls: vec![WallSum::default(); nw],
-                    ..ChunkStats::default()
-                };
-                let s0 = c * SPHERE_CHUNK;
-                let len = SPHERE_CHUNK.min(n - s0);
-                let base = start[s0] as usize;
-                let end = start[s0 + len] as usize;
-                // a. Select the touching pairs (list order), without a branch on the outcome
-                // (which pairs touch is unpredictable). A pair that has just come apart loses
-                // its history; that is rare, so that branch is predicted.
-                touching.resize(end - base, (0, 0));
-                let mut n_touch = 0;
-                for k in 0..len {
-                    let i = s0 + k;
-                    let gi = &geo[i];
-                    let (a, b) = (start[i] as usize, start[i + 1] as usize);
-                    // Ask early for what b. and c. will read (the pass waits on memory more
-                    // than on arithmetic): the springs a few pairs ahead, the sphere's wall
-                    // springs, and below, each partner's kinematics.
-                    if b > a {
-                        prefetch(&hist[(a + 8).min(end - 1) - base]);
-                    }
-                    if nw > 0 && mask[i] != 0 {
-                        prefetch(&wh[k * nw]);
-                    }
-                    for p in a..b {
-                        let j = pj[p] as usize;
-                        prefetch(&kin[j]);
-                        let gj = &geo[j];
-                        let d = gj.x - gi.x;
-                        let rs = gi.r + gj.r;
-                        let touch = d.norm_squared() < rs * rs;
-                        touching[n_touch] = (p as u32, k as u32);
-                        n_touch += touch as usize;
-                        if touch != flags[p - base] {
-                            flags[p - base] = touch;
-                            if !touch {
-                                hist[p - base] = Vector::zeros();
-                            }
-                        }
+
+        // The lowest chunk whose pairs reach each chunk (from the list alone).
+        let lowest = lowest_reaching(&world.contacts.chunk_top, n_chunks);
+        // The ranges of chunks, cut where the listed pairs plus spheres so far pass each
+        // thread's equal share. When the pairs reach far (a packing not ordered in space),
+        // most groups would wait for a lower range anyway: then each chunk is a range of
+        // its own, for the threads to share out as they go, and the bodies wait for all.
+        let ranges = if split == usize::MAX {
+            vec![(0, n_chunks)]
+        } else {
+            let ranges = split_ranges(&world.contacts.start, n_chunks, threads);
+            let waiting: usize = ranges
+                .iter()
+                .map(|&(lo, hi)| (lo..hi).filter(|&c| lowest[c] < lo).count())
+                .sum();
+            if 4 * waiting > n_chunks {
+                (0..n_chunks).map(|c| (c, c + 1)).collect()
+            } else {
+                ranges
+            }
+        };
+        self.touching.resize_with(ranges.len(), Vec::new);
+        // The bodies in groups: group c holds the bodies whose last sphere is in chunk c
+        // (one group for a world without spheres).
+        let n_groups = n_chunks.max(1);
+        let (first, count) = (&world.bodies.first_sphere, &world.bodies.sphere_count);
+        let end = |b: usize| (first[b] + count[b]) as usize;
+        let groups: Vec<usize> = (0..n_groups)
+            .map(|c| {
+                if c == 0 {
+                    return 0;
+                }
+                let (mut a, mut z) = (0, nb);
+                while a < z {
+                    let mid = (a + z) / 2;
+                    if end(mid) <= c * SPHERE_CHUNK {
+                        a = mid + 1;
+                    } else {
+                        z = mid;
                     }
                 }
-                // The chunk's sums: its own spheres, then the window above them that its
-                // pairs reach, up to HALO, when the window is not much larger than the number
-                // of shares it would take (in a packing not ordered in space the partners are
-                // scattered: their shares go to the far list instead). The bound comes from
-                // the list, not from the touching pairs: tracking it in the selection loop
-                // made the whole spheres-20k step a fifth slower.
-                let top = pj[base..end]
-                    .iter()
-                    .map(|&j| j as usize + 1)
-                    .max()
-                    .unwrap_or(0);
-                let window = top.saturating_sub(s0 + len).min(HALO);
-                let window = if window <= 4 * n_touch { window } else { 0 };
-                let reach = s0 + len + window;
-                acc.clear();
-                far.clear();
-                acc.resize(reach - s0, PairOut::default());
-                // b. The touching pairs, LANES at a time, in list order.
-                let mut batch = PairBatch::default();
-                let mut res = PairResult::default();
-                for group in touching[..n_touch].chunks(LANES) {
-                    // A short last group repeats its last pair in the spare lanes.
-                    let picked: [lanes::Lane; LANES] = std::array::from_fn(|l| {
-                        let (p, k) = group[l.min(group.len() - 1)];
-                        ((s0 + k as usize) as u32, pj[p as usize], p - base as u32)
-                    });
-                    lanes::fill(&mut batch, &picked, geo, kin, hist, mats);
-                    kernel::evaluate(&batch, dt, &mut res);
-                    for (l, &(p, k)) in group.iter().enumerate() {
-                        let (p, k) = (p as usize, k as usize);
-                        let lane = |v: &[[Real; LANES]; 3]| Vector::new(v[0][l], v[1][l], v[2][l]);
-                        let force = lane(&res.force);
-                        hist[p - base] = lane(&res.h);
-                        let own = &mut acc[k];
-                        own.force += force;
-                        own.torque += lane(&res.torque_i);
-                        let j = pj[p] as usize;
-                        let share = PairOut {
-                            force: -force,
-                            torque: lane(&res.torque_j),
-                        };
-                        if j < reach {
-                            let other = &mut acc[j - s0];
-                            other.force += share.force;
-                            other.torque += share.torque;
-                        } else {
-                            far.push((j as u32, share));
-                        }
-                        st.energy += res.energy[l];
-                        let delta = res.delta[l];
-                        let (ri, rj) = (batch.ri[l], batch.rj[l]);
-                        let r_min = ri.min(rj);
-                        if delta > st.worst.0 * r_min {
-                            st.worst = (delta / r_min, (s0 + k) as u32, pj[p]);
-                        }
-                    }
+                a
+            })
+            .chain(std::iter::once(nb))
+            .collect();
+        // The chunk of each group's first sphere.
+        let group_first: Vec<usize> = (0..n_groups)
+            .map(|c| {
+                if groups[c] < groups[c + 1] {
+                    first[groups[c]] as usize / SPHERE_CHUNK
+                } else {
+                    c
                 }
-                st.touching = n_touch as u64;
-                if !want_energy {
-                    st.energy = 0.0;
-                }
-                // c. Wall contacts.
-                for k in 0..len {
-                    let i = s0 + k;
-                    // A wall's history is non-zero only while touching, and a sphere whose
-                    // mask bit is clear cannot have touched that wall since the last build:
-                    // its entry is already zero.
-                    let bits = mask[i];
-                    if nw == 0 || (bits == 0 && nw <= 64) {
-                        continue;
-                    }
-                    let (gi, ki) = (&geo[i], &kin[i]);
-                    let (xi, vi, wi, ri) = (gi.x, ki.v, ki.w, gi.r);
-                    let (inv_mi, mat_i) = (ki.inv_m, ki.material());
-                    let PairOut {
-                        force: mut f,
-                        torque: mut t,
-                    } = acc[k];
-                    for (w, wall) in walls.iter().enumerate() {
-                        if w < 64 && bits & (1 << w) == 0 {
-                            continue;
-                        }
-                        let hw = &mut wh[k * nw + w];
-                        if !wall.active {
-                            *hw = Vector::zeros();
-                            continue;
-                        }
-                        let Some(touch) = wall.touch(&xi, ri) else {
-                            *hw = Vector::zeros();
-                            continue;
-                        };
-                        let lever = touch.normal * (ri - 0.5 * touch.delta);
-                        let v_rel = vi + wi.cross(&lever) - wall.velocity;
-                        let coeffs = mats.pair(mat_i, wall.material);
-                        let mu = if wall.pinned {
-                            PINNED_FRICTION
-                        } else {
-                            coeffs.friction
-                        };
-                        let cf = hertz_mindlin(
-                            coeffs,
-                            mu,
-                            touch.radius,
-                            1.0 / inv_mi,
-                            touch.delta,
-                            &touch.normal,
-                            &v_rel,
-                            hw,
-                            dt,
-                            want_energy,
-                        );
-                        f += cf.force;
-                        t += lever.cross(&cf.force);
-                        st.energy += cf.energy;
-                        let ws = &mut st.walls[w];
-                        ws.force -= cf.force;
-                        ws.torque -= (xi + lever - wall.origin).cross(&cf.force);
-                        ws.contacts += 1;
-                        st.wall_touching += 1;
-                        if touch.delta > st.wall_worst.0 * ri {
-                            st.wall_worst = (touch.delta / ri, i as u32, w as u32);
-                        }
-                    }
-                    acc[k] = PairOut {
-                        force: f,
-                        torque: t,
-                    };
-                }
-                st
             })
             .collect();
+
+        let (chunk_stats, body_flags) = {
+            let World {
+                bodies,
+                spheres,
+                contacts: cs,
+                walls,
+                materials,
+                ..
+            } = &mut *world;
+            let hist_pieces = split_by_sphere_chunks(&mut cs.history, &cs.start);
+            let flag_pieces = split_by_sphere_chunks(&mut cs.touched, &cs.start);
+            let whist: &mut [Vector] = if nw == 0 {
+                &mut self.no_walls
+            } else {
+                &mut cs.wall_history
+            };
+            let wh_pieces: Vec<&mut [Vector]> =
+                whist.chunks_mut(SPHERE_CHUNK * nw.max(1)).collect();
+            let cx = ContactInputs {
+                geo: &self.geo,
+                kin: &self.kin,
+                start: &cs.start,
+                pj: &cs.pair_j,
+                top: &cs.chunk_top,
+                mask: &cs.wall_mask,
+                walls: &walls.walls,
+                mats: materials,
+                n,
+                nw,
+                dt,
+                want_energy,
+            };
+            let (inputs, group_views) = body_views_of(
+                bodies,
+                spheres,
+                &cs.ref_position,
+                &groups,
+                &mut self.geo_next,
+                &mut self.kin_next,
+                (dt, limit),
+                moves,
+            );
+            // Hand each range its chunks and its groups.
+            let (mut sh, mut fa) = (&mut self.shares[..], &mut self.far[..]);
+            let (mut hp, mut fp, mut wp) = (
+                hist_pieces.into_iter(),
+                flag_pieces.into_iter(),
+                wh_pieces.into_iter(),
+            );
+            let mut gv = group_views.into_iter();
+            let mut work = Vec::with_capacity(ranges.len());
+            for (&(lo, hi), touching) in ranges.iter().zip(self.touching.iter_mut()) {
+                let (s, rest) = sh.split_at_mut(hi - lo);
+                sh = rest;
+                let (f, rest) = fa.split_at_mut(hi - lo);
+                fa = rest;
+                work.push(RangeWork {
+                    lo,
+                    hi,
+                    shares: s,
+                    far: f,
+                    touching,
+                    hist: hp.by_ref().take(hi - lo).collect(),
+                    flags: fp.by_ref().take(hi - lo).collect(),
+                    wh: wp.by_ref().take(hi - lo).collect(),
+                    groups: gv.by_ref().take(hi - lo).collect(),
+                });
+            }
+            // The group no range holds (a world without spheres: there are no chunks, and
+            // one group) is finished afterwards.
+            let rest: Vec<(usize, BodiesMut)> = gv.enumerate().collect();
+            let plan = SweepPlan {
+                lowest: &lowest,
+                group_first: &group_first,
+            };
+            let done: Vec<RangeDone> = work
+                .into_par_iter()
+                .map(|w| sweep(&cx, &inputs, &plan, w))
+                .collect();
+            let mut chunk_stats = Vec::with_capacity(n_chunks);
+            let mut body_flags: Vec<(usize, BodyFlag)> = Vec::new();
+            let mut deferred = rest;
+            for d in done {
+                chunk_stats.extend(d.stats);
+                body_flags.extend(d.flags);
+                deferred.extend(d.deferred);
+            }
+            tock(t_contacts, &mut self.stats.phases.contacts);
+            let t_bodies = tick(self.profile);
+            if !deferred.is_empty() {
+                // The far shares in chunk order, sorted (stably) by sphere: a counting sort.
+                let n_far: usize = self.far.iter().map(Vec::len).sum();
+                self.far_sorted.clear();
+                if n_far > 0 {
+                    let at = &mut self.far_at;
+                    at.clear();
+                    at.resize(n + 1, 0);
+                    for &(j, _) in self.far.iter().flatten() {
+                        at[j as usize + 1] += 1;
+                    }
+                    for s in 0..n {
+                        at[s + 1] += at[s];
+                    }
+                    self.far_sorted.resize(n_far, (0, PairOut::default()));
+                    for &e in self.far.iter().flatten() {
+                        let slot = &mut at[e.0 as usize];
+                        self.far_sorted[*slot as usize] = e;
+                        *slot += 1;
+                    }
+                }
+                // The lowest chunk whose window reaches each chunk (the windows of chunks no
+                // waiting group needs were handed on, empty).
+                let shares = &self.shares;
+                let reached: Vec<usize> = (0..n_chunks)
+                    .map(|c| {
+                        (lowest[c]..c)
+                            .find(|&d| d * SPHERE_CHUNK + shares[d].len() > c * SPHERE_CHUNK)
+                            .unwrap_or(c)
+                    })
+                    .collect();
+                let sums = Sums {
+                    shares,
+                    base: 0,
+                    lowest: &reached,
+                    far: &self.far_sorted,
+                };
+                let finished: Vec<(usize, BodyFlag)> = deferred
+                    .into_par_iter()
+                    .with_min_len(split)
+                    .map(|(c, mut g)| (c, finish_group(&inputs, &mut g, &sums)))
+                    .collect();
+                body_flags.extend(finished);
+            }
+            tock(t_bodies, &mut self.stats.phases.bodies);
+            (chunk_stats, body_flags)
+        };
+        if drift {
+            std::mem::swap(&mut self.geo, &mut self.geo_next);
+            std::mem::swap(&mut self.kin, &mut self.kin_next);
+            let mut body_flags = body_flags;
+            body_flags.sort_by_key(|&(c, _)| c);
+            let flags = DriftFlags::merge(body_flags.iter().map(|(_, f)| f));
+            let track = world.contacts.ref_position.len() == n;
+            self.max_displacement = track.then_some(flags.max_disp2.sqrt());
+            self.pending_drift = Some(flags);
+        }
+
         for w in world.walls.walls.iter_mut() {
             w.force = Vector::zeros();
             w.torque = Vector::zeros();
@@ -759,107 +721,7 @@ impl Pipeline {
                 limit,
             });
         }
-
-        tock(t_contacts, &mut self.stats.phases.contacts);
-        let t_bodies = tick(self.profile);
-
-        // 2. Per chunk of bodies: add the higher spheres' shares, sum each body's spheres,
-        // add gravity and viscous damping, optionally kick.
         let half = 0.5 * dt;
-        let g = world.params.gravity;
-        let visc = world.params.viscous_damping;
-        let s = &world.spheres;
-        // Per chunk of spheres, the first chunk whose sums reach into it.
-        // The far shares, grouped by sphere in chunk order.
-        let n_far: usize = self.far.iter().map(Vec::len).sum();
-        if n_far > 0 {
-            self.far_start.clear();
-            self.far_start.resize(n + 1, 0);
-            for &(j, _) in self.far.iter().flatten() {
-                self.far_start[j as usize + 1] += 1;
-            }
-            for s in 0..n {
-                self.far_start[s + 1] += self.far_start[s];
-            }
-            self.far_items.resize(n_far, PairOut::default());
-            let mut fill = self.far_start.clone();
-            for &(j, share) in self.far.iter().flatten() {
-                self.far_items[fill[j as usize] as usize] = share;
-                fill[j as usize] += 1;
-            }
-        }
-        let (far_start, far_items) = (&self.far_start, &self.far_items);
-        let shares = &self.shares;
-        let lowest: Vec<usize> = (0..n_chunks)
-            .map(|c| {
-                (0..c)
-                    .find(|&d| d * SPHERE_CHUNK + shares[d].len() > c * SPHERE_CHUNK)
-                    .unwrap_or(c)
-            })
-            .collect();
-        let chunk = body_chunk(world);
-        let b = &mut world.bodies;
-        let (first, count, mass) = (&b.first_sphere, &b.sphere_count, &b.mass);
-        let (q, inv_inertia, inv_mass, iso) =
-            (&b.orientation, &b.inv_inertia, &b.inv_mass, &b.isotropic);
-        b.force
-            .par_chunks_mut(chunk)
-            .zip(b.torque.par_chunks_mut(chunk))
-            .zip(b.velocity.par_chunks_mut(chunk))
-            .zip(b.angular_momentum.par_chunks_mut(chunk))
-            .zip(b.angular_velocity.par_chunks_mut(chunk))
-            .enumerate()
-            .with_min_len(split)
-            .for_each(|(c, ((((f, t), v), l), w))| {
-                for k in 0..f.len() {
-                    let i = c * chunk + k;
-                    let s0 = first[i] as usize;
-                    let mut fb = Vector::zeros();
-                    let mut tb = Vector::zeros();
-                    for sidx in s0..s0 + count[i] as usize {
-                        // The sphere's own chunk, then the lower chunks that reach it, in
-                        // chunk order.
-                        let c = sidx / SPHERE_CHUNK;
-                        let PairOut {
-                            force: mut fs,
-                            torque: mut ts,
-                        } = shares[c][sidx - c * SPHERE_CHUNK];
-                        for (d, sh) in shares.iter().enumerate().take(c).skip(lowest[c]) {
-                            if let Some(o) = sh.get(sidx - d * SPHERE_CHUNK) {
-                                fs += o.force;
-                                ts += o.torque;
-                            }
-                        }
-                        if n_far > 0 {
-                            let range = far_start[sidx] as usize..far_start[sidx + 1] as usize;
-                            for o in &far_items[range] {
-                                fs += o.force;
-                                ts += o.torque;
-                            }
-                        }
-                        fb += fs;
-                        tb += ts + s.arm[sidx].cross(&fs);
-                    }
-                    fb += g * mass[i];
-                    if visc > 0.0 {
-                        fb -= v[k] * (visc * mass[i]);
-                        tb -= l[k] * visc;
-                    }
-                    f[k] = fb;
-                    t[k] = tb;
-                    if kick {
-                        v[k] += fb * (half * inv_mass[i]);
-                        l[k] += tb * half;
-                        // Full-step angular velocity from the full-step angular momentum.
-                        w[k] = if iso[i] {
-                            l[k] * inv_inertia[i].x
-                        } else {
-                            q[i] * (q[i].inverse() * l[k]).component_mul(&inv_inertia[i])
-                        };
-                    }
-                }
-            });
-        tock(t_bodies, &mut self.stats.phases.bodies);
         self.tethers(world, kick, half);
         if kick {
             for t in world.tethers.iter_mut() {
@@ -938,6 +800,725 @@ impl Pipeline {
         world.energy_reference = Some((world.step, e, work));
         Ok(())
     }
+}
+
+/// What the second half kick and the drift do besides their sums (see [`finish_group`]).
+#[derive(Clone, Copy, Debug)]
+struct Moves {
+    gravity: Vector,
+    /// Viscous damping rate [1/s].
+    visc: Real,
+    /// Whether to kick (the second half kick of the step).
+    kick: bool,
+    /// Whether to go on with the next step's first half kick and drift.
+    drift: bool,
+}
+
+/// What the body passes read and do not change.
+struct BodyInputs<'a> {
+    inv_mass: &'a [Real],
+    inv_inertia: &'a [Vector],
+    mass: &'a [Real],
+    iso: &'a [bool],
+    first: &'a [u32],
+    count: &'a [u32],
+    local: &'a [Vector],
+    radius: &'a [Real],
+    inv_m: &'a [Real],
+    material: &'a [MaterialId],
+    /// Sphere positions at the last list build, and whether they are those of these spheres.
+    reference: &'a [Vector],
+    track: bool,
+    dt: Real,
+    half: Real,
+    /// Largest allowed displacement in one step [m].
+    limit: Real,
+    moves: Moves,
+}
+
+/// A run of consecutive bodies and their spheres, as the body passes change them:
+/// `body0` and `sphere0` are the global indices of the first of each.
+struct BodiesMut<'a> {
+    body0: usize,
+    sphere0: usize,
+    x: &'a mut [Vector],
+    v: &'a mut [Vector],
+    q: &'a mut [Rotation],
+    l: &'a mut [Vector],
+    w: &'a mut [Vector],
+    f: &'a mut [Vector],
+    t: &'a mut [Vector],
+    /// The spheres' positions and arms.
+    px: &'a mut [Vector],
+    pa: &'a mut [Vector],
+    /// The spheres' records, written by the drift.
+    pg: &'a mut [Geo],
+    pk: &'a mut [Kin],
+}
+
+/// The bodies split at `offsets` (ascending, from 0 to the number of bodies) into runs, with
+/// their spheres (each body's spheres are contiguous and follow the previous body's), and
+/// what the passes read of them. The drift writes the records into `geo` and `kin`.
+#[allow(clippy::too_many_arguments)]
+fn body_views_of<'a>(
+    b: &'a mut BodySet,
+    s: &'a mut SphereSet,
+    reference: &'a [Vector],
+    offsets: &[usize],
+    geo: &'a mut [Geo],
+    kin: &'a mut [Kin],
+    (dt, limit): (Real, Real),
+    moves: Moves,
+) -> (BodyInputs<'a>, Vec<BodiesMut<'a>>) {
+    let (nb, ns) = (b.position.len(), s.position.len());
+    let soff: Vec<usize> = offsets
+        .iter()
+        .map(|&o| {
+            if o < nb {
+                b.first_sphere[o] as usize
+            } else {
+                ns
+            }
+        })
+        .collect();
+    let mut x = split_at(&mut b.position, offsets).into_iter();
+    let mut v = split_at(&mut b.velocity, offsets).into_iter();
+    let mut q = split_at(&mut b.orientation, offsets).into_iter();
+    let mut l = split_at(&mut b.angular_momentum, offsets).into_iter();
+    let mut w = split_at(&mut b.angular_velocity, offsets).into_iter();
+    let mut f = split_at(&mut b.force, offsets).into_iter();
+    let mut t = split_at(&mut b.torque, offsets).into_iter();
+    let mut px = split_at(&mut s.position, &soff).into_iter();
+    let mut pa = split_at(&mut s.arm, &soff).into_iter();
+    let mut pg = split_at(geo, &soff).into_iter();
+    let mut pk = split_at(kin, &soff).into_iter();
+    let views = (0..offsets.len() - 1)
+        .map(|g| BodiesMut {
+            body0: offsets[g],
+            sphere0: soff[g],
+            x: x.next().unwrap_or_default(),
+            v: v.next().unwrap_or_default(),
+            q: q.next().unwrap_or_default(),
+            l: l.next().unwrap_or_default(),
+            w: w.next().unwrap_or_default(),
+            f: f.next().unwrap_or_default(),
+            t: t.next().unwrap_or_default(),
+            px: px.next().unwrap_or_default(),
+            pa: pa.next().unwrap_or_default(),
+            pg: pg.next().unwrap_or_default(),
+            pk: pk.next().unwrap_or_default(),
+        })
+        .collect();
+    let inputs = BodyInputs {
+        inv_mass: &b.inv_mass,
+        inv_inertia: &b.inv_inertia,
+        mass: &b.mass,
+        iso: &b.isotropic,
+        first: &b.first_sphere,
+        count: &b.sphere_count,
+        local: &s.local,
+        radius: &s.radius,
+        inv_m: &s.inv_body_mass,
+        material: &s.material,
+        reference,
+        track: reference.len() == ns,
+        dt,
+        half: 0.5 * dt,
+        limit,
+        moves,
+    };
+    (inputs, views)
+}
+
+/// First half kick and drift of body `k` of `m`, from the force and torque in `m.f`,
+/// `m.t`; writes its spheres' positions, arms and records, and raises `flag`.
+#[inline(always)]
+fn kick_drift_body(inp: &BodyInputs, m: &mut BodiesMut, k: usize, flag: &mut BodyFlag) {
+    let i = m.body0 + k;
+    let (dt, half) = (inp.dt, inp.half);
+    m.v[k] += m.f[k] * (half * inp.inv_mass[i]);
+    let step = m.v[k] * dt;
+    m.x[k] += step;
+    m.l[k] += m.t[k] * half;
+    let s0 = inp.first[i] as usize - m.sphere0;
+    let ns = inp.count[i] as usize;
+    if inp.iso[i] {
+        m.w[k] = m.l[k] * inp.inv_inertia[i].x;
+    } else {
+        let (qn, wn) = rotate_free(&m.q[k], &m.l[k], &inp.inv_inertia[i], dt);
+        m.q[k] = qn;
+        m.w[k] = wn;
+    }
+    if inp.iso[i] && ns == 1 {
+        // A plain sphere: its arm is the (zero) local offset, set once.
+        let g = m.sphere0 + s0;
+        m.px[s0] = m.x[k] + m.pa[s0];
+        if inp.track {
+            flag.max_disp2 = flag
+                .max_disp2
+                .max((m.px[s0] - inp.reference[g]).norm_squared());
+        }
+        m.pg[s0] = Geo {
+            x: m.px[s0],
+            r: inp.radius[g],
+        };
+        m.pk[s0] = Kin::new(m.v[k], m.w[k], inp.inv_m[g], inp.material[g]);
+    } else {
+        // One rotation matrix per body is cheaper than a quaternion product per sphere.
+        let rot = m.q[k].to_rotation_matrix();
+        for t in s0..s0 + ns {
+            let g = m.sphere0 + t;
+            let arm = rot * inp.local[g];
+            m.pa[t] = arm;
+            m.px[t] = m.x[k] + arm;
+            if inp.track {
+                flag.max_disp2 = flag
+                    .max_disp2
+                    .max((m.px[t] - inp.reference[g]).norm_squared());
+            }
+            m.pg[t] = Geo {
+                x: m.px[t],
+                r: inp.radius[g],
+            };
+            let vs = m.v[k] + m.w[k].cross(&arm);
+            m.pk[t] = Kin::new(vs, m.w[k], inp.inv_m[g], inp.material[g]);
+        }
+    }
+    if flag.non_finite.is_none() {
+        // A bad velocity also spoils the position: name the cause.
+        let bad = if !m.v[k].iter().all(|c| c.is_finite()) {
+            Some("velocity")
+        } else if !m.x[k].iter().all(|c| c.is_finite()) {
+            Some("position")
+        } else if !m.l[k].iter().all(|c| c.is_finite()) {
+            Some("angular momentum")
+        } else {
+            None
+        };
+        if let Some(what) = bad {
+            flag.non_finite = Some((i as u32, what));
+        }
+    }
+    let d2 = step.norm_squared();
+    if d2 > inp.limit * inp.limit && flag.too_far.is_none() {
+        flag.too_far = Some((i as u32, d2.sqrt()));
+    }
+}
+
+/// Where a body finds its spheres' sums: the chunks' windows from chunk `base` on, the
+/// lowest chunk whose window reaches each chunk (from `base` on too), and the far shares sorted by sphere (stably: for each
+/// sphere in chunk order, then in the order of evaluation); they may hold other spheres'.
+struct Sums<'a> {
+    shares: &'a [Vec<PairOut>],
+    base: usize,
+    lowest: &'a [usize],
+    far: &'a [(u32, PairOut)],
+}
+
+/// Sums the spheres of each body of `m`, adds gravity and viscous damping, stores the
+/// force and torque, then (as `inp.moves` says) kicks and drifts it.
+fn finish_group(inp: &BodyInputs, m: &mut BodiesMut, sums: &Sums) -> BodyFlag {
+    let mut flag = BodyFlag::default();
+    let Moves {
+        gravity,
+        visc,
+        kick,
+        drift,
+    } = inp.moves;
+    let half = inp.half;
+    let sphere0 = m.sphere0 as u32;
+    let mut far = sums.far.partition_point(|&(j, _)| j < sphere0);
+    for k in 0..m.x.len() {
+        let i = m.body0 + k;
+        let s0 = inp.first[i] as usize;
+        let mut fb = Vector::zeros();
+        let mut tb = Vector::zeros();
+        for sidx in s0..s0 + inp.count[i] as usize {
+            // The sphere's own chunk, then the lower chunks that reach it, in chunk order.
+            let c = sidx / SPHERE_CHUNK;
+            let PairOut {
+                force: mut fs,
+                torque: mut ts,
+            } = sums.shares[c - sums.base][sidx - c * SPHERE_CHUNK];
+            for d in sums.lowest[c - sums.base]..c {
+                if let Some(o) = sums.shares[d - sums.base].get(sidx - d * SPHERE_CHUNK) {
+                    fs += o.force;
+                    ts += o.torque;
+                }
+            }
+            while far < sums.far.len() && (sums.far[far].0 as usize) <= sidx {
+                if sums.far[far].0 as usize == sidx {
+                    fs += sums.far[far].1.force;
+                    ts += sums.far[far].1.torque;
+                }
+                far += 1;
+            }
+            fb += fs;
+            tb += ts + m.pa[sidx - m.sphere0].cross(&fs);
+        }
+        fb += gravity * inp.mass[i];
+        if visc > 0.0 {
+            fb -= m.v[k] * (visc * inp.mass[i]);
+            tb -= m.l[k] * visc;
+        }
+        m.f[k] = fb;
+        m.t[k] = tb;
+        if kick {
+            m.v[k] += fb * (half * inp.inv_mass[i]);
+            m.l[k] += tb * half;
+            // Full-step angular velocity from the full-step angular momentum.
+            m.w[k] = if inp.iso[i] {
+                m.l[k] * inp.inv_inertia[i].x
+            } else {
+                m.q[k] * (m.q[k].inverse() * m.l[k]).component_mul(&inp.inv_inertia[i])
+            };
+            if drift {
+                kick_drift_body(inp, m, k, &mut flag);
+            }
+        }
+    }
+    flag
+}
+
+/// The blow-up flags of a drift, merged over its runs of bodies in body order.
+#[derive(Clone, Copy, Debug, Default)]
+struct DriftFlags {
+    non_finite: Option<(u32, &'static str)>,
+    too_far: Option<(u32, Real)>,
+    max_disp2: Real,
+}
+
+impl DriftFlags {
+    /// The flags of runs in body order: the first body raising each, the largest
+    /// displacement.
+    fn merge<'a>(flags: impl Iterator<Item = &'a BodyFlag>) -> DriftFlags {
+        let mut out = DriftFlags::default();
+        for f in flags {
+            out.non_finite = out.non_finite.or(f.non_finite);
+            out.too_far = out.too_far.or(f.too_far);
+            out.max_disp2 = out.max_disp2.max(f.max_disp2);
+        }
+        out
+    }
+
+    /// The error the flags raise for the step that starts at the world's current step
+    /// (a non-finite value before a step too long).
+    fn check(&self, world: &World, dt: Real) -> Result<(), BlowUp> {
+        if let Some((body, quantity)) = self.non_finite {
+            return Err(BlowUp::NonFinite {
+                step: world.step + 1,
+                time: world.time + dt,
+                body,
+                quantity,
+            });
+        }
+        if let Some((body, distance)) = self.too_far {
+            return Err(BlowUp::StepDisplacement {
+                step: world.step + 1,
+                time: world.time + dt,
+                body,
+                distance,
+                limit: world.params.max_step_displacement * world.min_radius(),
+                fraction: world.params.max_step_displacement,
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Per chunk, the lowest chunk whose pairs reach into it (itself when none below does),
+/// from each chunk's `top` (one past the highest sphere its pairs reach).
+fn lowest_reaching(top: &[u32], n_chunks: usize) -> Vec<usize> {
+    let mut lowest: Vec<usize> = (0..n_chunks).collect();
+    for (d, &t) in top.iter().enumerate().take(n_chunks) {
+        let last = (t as usize).div_ceil(SPHERE_CHUNK).min(n_chunks);
+        for low in lowest.iter_mut().take(last).skip(d + 1) {
+            *low = (*low).min(d);
+        }
+    }
+    lowest
+}
+
+/// `parts` contiguous, non-empty ranges of the `n_chunks` chunks, cut where the listed
+/// pairs plus spheres so far pass each part's equal share of the whole.
+fn split_ranges(start: &[u32], n_chunks: usize, parts: usize) -> Vec<(usize, usize)> {
+    let parts = parts.clamp(1, n_chunks.max(1));
+    let n = start.len().saturating_sub(1);
+    let work = |c: usize| {
+        let (s0, s1) = (c * SPHERE_CHUNK, ((c + 1) * SPHERE_CHUNK).min(n));
+        (start[s1] - start[s0]) as usize + (s1 - s0)
+    };
+    let total: usize = (0..n_chunks).map(work).sum();
+    let mut ranges = Vec::with_capacity(parts);
+    let (mut lo, mut sum) = (0, 0);
+    for c in 0..n_chunks {
+        sum += work(c);
+        let left = n_chunks - c - 1;
+        let wanted = parts - ranges.len() - 1;
+        if ranges.len() + 1 < parts && (sum * parts >= total * (ranges.len() + 1) || left == wanted)
+        {
+            ranges.push((lo, c + 1));
+            lo = c + 1;
+        }
+    }
+    if lo < n_chunks {
+        ranges.push((lo, n_chunks));
+    }
+    ranges
+}
+
+/// What the contact pass reads.
+struct ContactInputs<'a> {
+    geo: &'a [Geo],
+    kin: &'a [Kin],
+    start: &'a [u32],
+    pj: &'a [u32],
+    top: &'a [u32],
+    mask: &'a [u64],
+    walls: &'a [Wall],
+    mats: &'a MaterialSet,
+    n: usize,
+    nw: usize,
+    dt: Real,
+    want_energy: bool,
+}
+
+/// One range of chunks of the sweep: `lo..hi`, each chunk's buffers and pieces of the
+/// pairs' and walls' history, and the groups of bodies `lo..hi`.
+struct RangeWork<'s, 'b> {
+    lo: usize,
+    hi: usize,
+    shares: &'s mut [Vec<PairOut>],
+    far: &'s mut [Vec<(u32, PairOut)>],
+    touching: &'s mut Vec<(u32, u32)>,
+    hist: Vec<&'s mut [Vector]>,
+    flags: Vec<&'s mut [bool]>,
+    wh: Vec<&'s mut [Vector]>,
+    groups: Vec<BodiesMut<'b>>,
+}
+
+/// What a range's sweep leaves: its chunks' stats, the flags of the groups it finished,
+/// and the groups it had to leave (with their index).
+struct RangeDone<'b> {
+    stats: Vec<ChunkStats>,
+    flags: Vec<(usize, BodyFlag)>,
+    deferred: Vec<(usize, BodiesMut<'b>)>,
+}
+
+/// Per chunk, the lowest chunk reaching it; per group, the chunk of its first sphere.
+struct SweepPlan<'a> {
+    lowest: &'a [usize],
+    group_first: &'a [usize],
+}
+
+/// One range's sweep (see [`Pipeline::forces`]): each chunk's contacts, then the group of
+/// bodies ending in it, when every chunk that gives its spheres shares is of this range
+/// (and so done).
+fn sweep<'b>(
+    cx: &ContactInputs,
+    inp: &BodyInputs,
+    plan: &SweepPlan,
+    work: RangeWork<'_, 'b>,
+) -> RangeDone<'b> {
+    let RangeWork {
+        lo,
+        hi,
+        shares,
+        far,
+        touching,
+        hist,
+        flags,
+        wh,
+        groups,
+    } = work;
+    // The far shares for spheres of this range not yet summed, in the order they came.
+    let mut inbox: Vec<(u32, PairOut)> = Vec::new();
+    let mut mine: Vec<(u32, PairOut)> = Vec::new();
+    let mut finished = vec![false; hi - lo];
+    // Per chunk, the lowest chunk of the range whose window reaches it.
+    let mut reached: Vec<usize> = (lo..hi).collect();
+    // Windows no group still needs, recycled for the next chunks while they are in cache
+    // (a window is zeroed and filled anew for each chunk): `spare` holds their buffers,
+    // `free` their slots, which take the cold buffers in exchange, emptied (a group that
+    // looks into a chunk whose window does not reach it must find it short).
+    let (mut spare, mut free): (Vec<Vec<PairOut>>, Vec<usize>) = (Vec::new(), Vec::new());
+    // Chunks whose windows are still in use, with the last group they reach.
+    let mut in_use: std::collections::VecDeque<(usize, usize)> = Default::default();
+    let mut done = RangeDone {
+        stats: Vec::with_capacity(hi - lo),
+        flags: Vec::with_capacity(hi - lo),
+        deferred: Vec::new(),
+    };
+    let pieces = hist.into_iter().zip(flags).zip(wh).zip(groups);
+    for (c, (((h, fl), w), mut g)) in (lo..hi).zip(pieces) {
+        if let (Some(hot), Some(slot)) = (spare.pop(), free.pop()) {
+            let mut cold = std::mem::replace(&mut shares[c - lo], hot);
+            cold.clear();
+            shares[slot] = cold;
+        }
+        let st = contact_chunk(
+            cx,
+            c,
+            &mut shares[c - lo],
+            &mut far[c - lo],
+            touching,
+            w,
+            h,
+            fl,
+        );
+        done.stats.push(st);
+        let end = (hi * SPHERE_CHUNK) as u32;
+        inbox.extend(far[c - lo].iter().filter(|&&(j, _)| j < end));
+        // The last chunk the window reaches, and the last group with a sphere there.
+        let reach = (c * SPHERE_CHUNK + shares[c - lo].len()).saturating_sub(1) / SPHERE_CHUNK;
+        let mut last = c;
+        while last + 1 < plan.group_first.len() && plan.group_first[last + 1] <= reach {
+            last += 1;
+        }
+        in_use.push_back((c, last));
+        for r in reached
+            .iter_mut()
+            .take((reach + 1).min(hi) - lo)
+            .skip(c + 1 - lo)
+        {
+            *r = (*r).min(c);
+        }
+        let from = plan.group_first[c];
+        let ready = g.x.is_empty() || (from >= lo && (from..=c).all(|cc| plan.lowest[cc] >= lo));
+        finished[c - lo] = ready;
+        if ready && !g.x.is_empty() {
+            mine.clear();
+            if !inbox.is_empty() {
+                let (a, b) = (g.sphere0 as u32, (g.sphere0 + g.px.len()) as u32);
+                let ours = |j: u32| (a..b).contains(&j);
+                mine.extend(inbox.iter().filter(|&&(j, _)| ours(j)));
+                mine.sort_by_key(|&(j, _)| j);
+                inbox.retain(|&(j, _)| !ours(j));
+            }
+            let sums = Sums {
+                shares,
+                base: lo,
+                lowest: &reached,
+                far: &mine,
+            };
+            done.flags.push((c, finish_group(inp, &mut g, &sums)));
+        } else if !ready {
+            done.deferred.push((c, g));
+        }
+        while let Some(&(d, last)) = in_use.front() {
+            if last > c {
+                break;
+            }
+            in_use.pop_front();
+            if (d..=last).all(|e| finished[e - lo]) {
+                spare.push(std::mem::take(&mut shares[d - lo]));
+                free.push(d - lo);
+            }
+        }
+    }
+    // The recycled buffers back into free slots, for the next step.
+    for (buf, slot) in spare.into_iter().zip(free) {
+        shares[slot] = buf;
+        shares[slot].clear();
+    }
+    done
+}
+
+/// Chunk `c` of the contact pass: selects its touching pairs, evaluates them [`LANES`] at
+/// a time and sums their shares into `acc` (and `far`), then its wall contacts.
+#[allow(clippy::too_many_arguments)]
+fn contact_chunk(
+    cx: &ContactInputs,
+    c: usize,
+    acc: &mut Vec<PairOut>,
+    far: &mut Vec<(u32, PairOut)>,
+    touching: &mut Vec<(u32, u32)>,
+    wh: &mut [Vector],
+    hist: &mut [Vector],
+    flags: &mut [bool],
+) -> ChunkStats {
+    let ContactInputs {
+        geo,
+        kin,
+        start,
+        pj,
+        top,
+        mask,
+        walls,
+        mats,
+        n,
+        nw,
+        dt,
+        want_energy,
+    } = *cx;
+    let mut st = ChunkStats {
+        walls: vec![WallSum::default(); nw],
+        ..ChunkStats::default()
+    };
+    let s0 = c * SPHERE_CHUNK;
+    let len = SPHERE_CHUNK.min(n - s0);
+    let base = start[s0] as usize;
+    let end = start[s0 + len] as usize;
+    // a. Select the touching pairs (list order), without a branch on the outcome
+    // (which pairs touch is unpredictable). A pair that has just come apart loses
+    // its history; that is rare, so that branch is predicted.
+    touching.resize(end - base, (0, 0));
+    let mut n_touch = 0;
+    for k in 0..len {
+        let i = s0 + k;
+        let gi = &geo[i];
+        let (a, b) = (start[i] as usize, start[i + 1] as usize);
+        // Ask early for what b. and c. will read (the pass waits on memory more
+        // than on arithmetic): the springs a few pairs ahead, the sphere's wall
+        // springs, and below, each partner's kinematics.
+        if b > a {
+            prefetch(&hist[(a + 8).min(end - 1) - base]);
+        }
+        if nw > 0 && mask[i] != 0 {
+            prefetch(&wh[k * nw]);
+        }
+        for p in a..b {
+            let j = pj[p] as usize;
+            prefetch(&kin[j]);
+            let gj = &geo[j];
+            let d = gj.x - gi.x;
+            let rs = gi.r + gj.r;
+            let touch = d.norm_squared() < rs * rs;
+            touching[n_touch] = (p as u32, k as u32);
+            n_touch += touch as usize;
+            if touch != flags[p - base] {
+                flags[p - base] = touch;
+                if !touch {
+                    hist[p - base] = Vector::zeros();
+                }
+            }
+        }
+    }
+    // The chunk's sums: its own spheres, then the window above them that its
+    // pairs reach, up to HALO, when the window is not much larger than the number
+    // of shares it would take (in a packing not ordered in space the partners are
+    // scattered: their shares go to the far list instead). The bound comes from
+    // the list (kept with it), not from the touching pairs: tracking it in the
+    // selection loop made the whole spheres-20k step a fifth slower.
+    let top = top[c] as usize;
+    let window = top.saturating_sub(s0 + len).min(HALO);
+    let window = if window <= 4 * n_touch { window } else { 0 };
+    let reach = s0 + len + window;
+    acc.clear();
+    far.clear();
+    acc.resize(reach - s0, PairOut::default());
+    // b. The touching pairs, LANES at a time, in list order.
+    let mut batch = PairBatch::default();
+    let mut res = PairResult::default();
+    for group in touching[..n_touch].chunks(LANES) {
+        // A short last group repeats its last pair in the spare lanes.
+        let picked: [lanes::Lane; LANES] = std::array::from_fn(|l| {
+            let (p, k) = group[l.min(group.len() - 1)];
+            ((s0 + k as usize) as u32, pj[p as usize], p - base as u32)
+        });
+        lanes::fill(&mut batch, &picked, geo, kin, hist, mats);
+        kernel::evaluate(&batch, dt, &mut res);
+        for (l, &(p, k)) in group.iter().enumerate() {
+            let (p, k) = (p as usize, k as usize);
+            let lane = |v: &[[Real; LANES]; 3]| Vector::new(v[0][l], v[1][l], v[2][l]);
+            let force = lane(&res.force);
+            hist[p - base] = lane(&res.h);
+            let own = &mut acc[k];
+            own.force += force;
+            own.torque += lane(&res.torque_i);
+            let j = pj[p] as usize;
+            let share = PairOut {
+                force: -force,
+                torque: lane(&res.torque_j),
+            };
+            if j < reach {
+                let other = &mut acc[j - s0];
+                other.force += share.force;
+                other.torque += share.torque;
+            } else {
+                far.push((j as u32, share));
+            }
+            st.energy += res.energy[l];
+            let delta = res.delta[l];
+            let (ri, rj) = (batch.ri[l], batch.rj[l]);
+            let r_min = ri.min(rj);
+            if delta > st.worst.0 * r_min {
+                st.worst = (delta / r_min, (s0 + k) as u32, pj[p]);
+            }
+        }
+    }
+    st.touching = n_touch as u64;
+    if !want_energy {
+        st.energy = 0.0;
+    }
+    // c. Wall contacts.
+    for k in 0..len {
+        let i = s0 + k;
+        // A wall's history is non-zero only while touching, and a sphere whose
+        // mask bit is clear cannot have touched that wall since the last build:
+        // its entry is already zero.
+        let bits = mask[i];
+        if nw == 0 || (bits == 0 && nw <= 64) {
+            continue;
+        }
+        let (gi, ki) = (&geo[i], &kin[i]);
+        let (xi, vi, wi, ri) = (gi.x, ki.v, ki.w, gi.r);
+        let (inv_mi, mat_i) = (ki.inv_m, ki.material());
+        let PairOut {
+            force: mut f,
+            torque: mut t,
+        } = acc[k];
+        for (w, wall) in walls.iter().enumerate() {
+            if w < 64 && bits & (1 << w) == 0 {
+                continue;
+            }
+            let hw = &mut wh[k * nw + w];
+            if !wall.active {
+                *hw = Vector::zeros();
+                continue;
+            }
+            let Some(touch) = wall.touch(&xi, ri) else {
+                *hw = Vector::zeros();
+                continue;
+            };
+            let lever = touch.normal * (ri - 0.5 * touch.delta);
+            let v_rel = vi + wi.cross(&lever) - wall.velocity;
+            let coeffs = mats.pair(mat_i, wall.material);
+            let mu = if wall.pinned {
+                PINNED_FRICTION
+            } else {
+                coeffs.friction
+            };
+            let cf = hertz_mindlin(
+                coeffs,
+                mu,
+                touch.radius,
+                1.0 / inv_mi,
+                touch.delta,
+                &touch.normal,
+                &v_rel,
+                hw,
+                dt,
+                want_energy,
+            );
+            f += cf.force;
+            t += lever.cross(&cf.force);
+            st.energy += cf.energy;
+            let ws = &mut st.walls[w];
+            ws.force -= cf.force;
+            ws.torque -= (xi + lever - wall.origin).cross(&cf.force);
+            ws.contacts += 1;
+            st.wall_touching += 1;
+            if touch.delta > st.wall_worst.0 * ri {
+                st.wall_worst = (touch.delta / ri, i as u32, w as u32);
+            }
+        }
+        acc[k] = PairOut {
+            force: f,
+            torque: t,
+        };
+    }
+    st
 }
 
 /// Bodies per chunk of the body passes: about [`SPHERE_CHUNK`] spheres' worth, at least 16

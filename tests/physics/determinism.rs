@@ -9,7 +9,15 @@
 //! thread (`Pipeline::serial_below`; the other runs split the passes all the same). A
 //! different seed places the particles differently and must give a different state: the
 //! hash is not blind.
+//!
+//! A bed laid layer by layer (spheres ordered in space, as a settled bed is) is where the
+//! contact pass sweeps each thread's range of chunks and finishes (sums, kicks and drifts)
+//! most bodies as it goes, leaving only those a lower range reaches for afterwards; there
+//! each step but the last of a `run` also does the next step's drift. The same sums in the
+//! same order must come out whichever way: the bed stepped by one `run` on 1, 2 and 3
+//! threads, and one step per call (no drift ahead), must end bitwise the same.
 
+use granlab::dem::BodyState;
 use granlab::dem::{
     pour, BodyTemplate, CylinderRegion, Pipeline, PourParams, Shape, Wall, WallShape, World,
     WorldParams,
@@ -123,4 +131,125 @@ fn same_seed_gives_bitwise_identical_states_on_any_number_of_threads() {
         one.bodies.position != other.bodies.position,
         "a different seed gave the same positions"
     );
+}
+
+/// 8,000 spheres laid in layers in a narrow cylinder, 2 % of a diameter apart with a
+/// random jitter, moving at random (up to 0.2 m/s a component) and falling, so that they
+/// collide with each other and the walls; stepped `steps` times on `threads` threads, by
+/// one `run` or (`one_by_one`) one step per call.
+fn layered_bed(threads: usize, steps: u64, one_by_one: bool) -> World {
+    let mut world = World::new(WorldParams::default());
+    let grain = world
+        .add_material(material("resin", 1.0e7, 0.5, 0.5))
+        .expect("valid material");
+    world.add_wall(Wall::new(
+        "floor",
+        WallShape::Plane {
+            normal: vector(0.0, 0.0, 1.0),
+        },
+        grain,
+        Vector::zeros(),
+    ));
+    let radius = 0.012;
+    world.add_wall(Wall::new(
+        "cylinder",
+        WallShape::Cylinder {
+            axis: vector(0.0, 0.0, 1.0),
+            radius,
+            inside: true,
+            half_length: None,
+        },
+        grain,
+        Vector::zeros(),
+    ));
+    let t = world.add_template(BodyTemplate::new(&Shape::sphere(D), 1170.0));
+    let a = 1.02 * D;
+    let rmax = radius - 0.6 * D;
+    let m = (rmax / a).floor() as i64;
+    let mut state: u64 = 12345;
+    let mut jitter = || {
+        // A 64-bit LCG: enough to break the lattice's symmetry.
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((state >> 11) as Real / (1u64 << 53) as Real - 0.5) * 0.01 * D
+    };
+    let mut placed = 0;
+    'fill: for k in 0.. {
+        for ix in -m..=m {
+            for iy in -m..=m {
+                let (x, y) = (ix as Real * a, iy as Real * a);
+                if x * x + y * y > rmax * rmax {
+                    continue;
+                }
+                if placed == 8000 {
+                    break 'fill;
+                }
+                let z = 0.51 * D + k as Real * a;
+                let mut s = BodyState::at(vector(x + jitter(), y + jitter(), z));
+                // A granular gas over the lattice: few pairs touch at any one time.
+                let spread = 40.0 / D;
+                s.velocity = vector(jitter(), jitter(), jitter() - 0.01 * D) * spread;
+                world.add_body(t, grain, s);
+                placed += 1;
+            }
+        }
+    }
+    let mut pipeline = Pipeline::new(threads);
+    pipeline.serial_below = 0;
+    if one_by_one {
+        for _ in 0..steps {
+            pipeline.step(&mut world).expect("no blow-up");
+        }
+    } else {
+        pipeline.run(&mut world, steps).expect("no blow-up");
+    }
+    world
+}
+
+#[test]
+fn a_bed_ordered_in_space_steps_to_the_same_bits_on_any_number_of_threads() {
+    let steps = 1500;
+    let one = layered_bed(1, steps, false);
+    let two = layered_bed(2, steps, false);
+    let three = layered_bed(3, steps, false);
+    let stepped = layered_bed(2, steps, true);
+    println!(
+        "layered bed: {} spheres, {} touching pairs, {} wall contacts after {steps} steps; \
+         hashes {:016x} {:016x} {:016x} {:016x}",
+        one.spheres.len(),
+        one.contacts.touching,
+        one.contacts.wall_touching,
+        one.state_hash(),
+        two.state_hash(),
+        three.state_hash(),
+        stepped.state_hash()
+    );
+    assert!(
+        one.contacts.touching > 2000,
+        "too few contacts ({}) to exercise the sums",
+        one.contacts.touching
+    );
+    assert_eq!(one.state_hash(), two.state_hash(), "1 thread vs 2 threads");
+    assert_eq!(
+        one.state_hash(),
+        three.state_hash(),
+        "1 thread vs 3 threads"
+    );
+    assert_eq!(
+        two.state_hash(),
+        stepped.state_hash(),
+        "one run vs one step per call"
+    );
+    for w in [&two, &three, &stepped] {
+        assert!(one.bodies.position == w.bodies.position, "positions differ");
+        assert!(
+            one.bodies.velocity == w.bodies.velocity,
+            "velocities differ"
+        );
+        assert!(
+            one.bodies.angular_momentum == w.bodies.angular_momentum,
+            "angular momenta differ"
+        );
+    }
 }
