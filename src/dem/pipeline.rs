@@ -392,9 +392,9 @@ impl Pipeline {
     /// `drift` too, the first half kick and drift of the next step (whose blow-up flags wait
     /// in [`Pipeline::pending_drift`] for that step to report them).
     ///
-    /// The spheres' chunks are split into as many contiguous ranges as there are threads
-    /// (one when the world steps serially), of about equal work, and each thread sweeps its
-    /// range in order. For each chunk it evaluates the listed pairs whose lower sphere is
+    /// The spheres' chunks are swept in ranges: all chunks in one on a single thread, else
+    /// one chunk per range, shared out among the threads as they go. For each chunk a sweep
+    /// evaluates the listed pairs whose lower sphere is
     /// in the chunk, then the chunk's wall contacts. It selects the touching pairs first and
     /// evaluates them [`LANES`] at a time ([`kernel`]). Each chunk sums the forces and
     /// torques of its pairs densely over its own spheres and the window of higher spheres
@@ -402,8 +402,8 @@ impl Pipeline {
     /// when the window would be far larger than the chunk's contacts); a share for a sphere
     /// beyond goes to the chunk's far list. A pair only gives shares to spheres at or above
     /// its chunk, so once a chunk is done, so are the sums of the bodies that end in it,
-    /// unless a chunk of a lower range reaches them (known from the list: the first chunks
-    /// of a range). The sweep then, while their data are still in cache, adds up each
+    /// unless a chunk of a lower range reaches them (known from the list: with one chunk
+    /// per range, nearly all). The sweep then, while their data are still in cache, adds up each
     /// sphere's sums (own chunk, lower chunks whose windows reach it, far shares, in that
     /// order), sums each body's spheres, adds gravity, kicks and drifts; and hands the
     /// window of a chunk whose bodies are all done on to the next chunk, still in cache.
@@ -411,8 +411,9 @@ impl Pipeline {
     /// Every sum is taken in the same order whichever thread does it, and the drift writes
     /// the records of the next step into a second buffer, so no range waits for another.
     /// Compared with the separate passes over bodies this replaced (sums and kick, then the
-    /// next step's drift), the 4 MiB cache that cachegrind simulates misses 40 % fewer lines
-    /// on spheres-20k, and the step takes 9 % fewer instructions.
+    /// next step's drift), the 4 MiB cache that cachegrind simulates misses 42 % fewer lines
+    /// on spheres-20k on one thread (18 % on two), and the step takes 8-9 % fewer
+    /// instructions.
     fn forces(
         &mut self,
         world: &mut World,
@@ -469,23 +470,16 @@ impl Pipeline {
 
         // The lowest chunk whose pairs reach each chunk (from the list alone).
         let lowest = lowest_reaching(&world.contacts.chunk_top, n_chunks);
-        // The ranges of chunks, cut where the listed pairs plus spheres so far pass each
-        // thread's equal share. When the pairs reach far (a packing not ordered in space),
-        // most groups would wait for a lower range anyway: then each chunk is a range of
-        // its own, for the threads to share out as they go, and the bodies wait for all.
-        let ranges = if split == usize::MAX {
+        // The ranges of chunks: all of them in one on a single thread; else each chunk is
+        // a range of its own, for the threads to share out as they go, and the bodies that
+        // a lower chunk reaches wait for all ranges. (Cutting the chunks into one range per
+        // thread, so that each thread finishes the bodies of its range as it goes, was 9 %
+        // faster on spheres-20k on a quiet host but 5-16 % slower on one that took the
+        // virtual CPUs away at times: a thread held up held up the whole step.)
+        let ranges = if split == usize::MAX || threads == 1 {
             vec![(0, n_chunks)]
         } else {
-            let ranges = split_ranges(&world.contacts.start, n_chunks, threads);
-            let waiting: usize = ranges
-                .iter()
-                .map(|&(lo, hi)| (lo..hi).filter(|&c| lowest[c] < lo).count())
-                .sum();
-            if 4 * waiting > n_chunks {
-                (0..n_chunks).map(|c| (c, c + 1)).collect()
-            } else {
-                ranges
-            }
+            (0..n_chunks).map(|c| (c, c + 1)).collect()
         };
         self.touching.resize_with(ranges.len(), Vec::new);
         // The bodies in groups: group c holds the bodies whose last sphere is in chunk c
@@ -1137,34 +1131,6 @@ fn lowest_reaching(top: &[u32], n_chunks: usize) -> Vec<usize> {
         }
     }
     lowest
-}
-
-/// `parts` contiguous, non-empty ranges of the `n_chunks` chunks, cut where the listed
-/// pairs plus spheres so far pass each part's equal share of the whole.
-fn split_ranges(start: &[u32], n_chunks: usize, parts: usize) -> Vec<(usize, usize)> {
-    let parts = parts.clamp(1, n_chunks.max(1));
-    let n = start.len().saturating_sub(1);
-    let work = |c: usize| {
-        let (s0, s1) = (c * SPHERE_CHUNK, ((c + 1) * SPHERE_CHUNK).min(n));
-        (start[s1] - start[s0]) as usize + (s1 - s0)
-    };
-    let total: usize = (0..n_chunks).map(work).sum();
-    let mut ranges = Vec::with_capacity(parts);
-    let (mut lo, mut sum) = (0, 0);
-    for c in 0..n_chunks {
-        sum += work(c);
-        let left = n_chunks - c - 1;
-        let wanted = parts - ranges.len() - 1;
-        if ranges.len() + 1 < parts && (sum * parts >= total * (ranges.len() + 1) || left == wanted)
-        {
-            ranges.push((lo, c + 1));
-            lo = c + 1;
-        }
-    }
-    if lo < n_chunks {
-        ranges.push((lo, n_chunks));
-    }
-    ranges
 }
 
 /// What the contact pass reads.

@@ -10,12 +10,15 @@
 //! different seed places the particles differently and must give a different state: the
 //! hash is not blind.
 //!
-//! A bed laid layer by layer (spheres ordered in space, as a settled bed is) is where the
-//! contact pass sweeps each thread's range of chunks and finishes (sums, kicks and drifts)
-//! most bodies as it goes, leaving only those a lower range reaches for afterwards; there
-//! each step but the last of a `run` also does the next step's drift. The same sums in the
-//! same order must come out whichever way: the bed stepped by one `run` on 1, 2 and 3
-//! threads, and one step per call (no drift ahead), must end bitwise the same.
+//! A bed laid layer by layer (spheres ordered in space, as a settled bed is), moving at
+//! random so that few pairs touch at a time (many shares go to the far lists), exercises
+//! the two ways the contact pass finishes bodies: on one thread it sweeps all chunks in
+//! order and finishes (sums, kicks and drifts) each body as soon as its sums are complete,
+//! recycling the windows of finished chunks; on several, each chunk is swept on its own
+//! and the bodies are finished after all of them. Each step but the last of a `run` also
+//! does the next step's drift. The same sums in the same order must come out whichever
+//! way: the bed stepped by one `run` on 1, 2 and 3 threads, and one step per call (no drift
+//! ahead), must end bitwise the same.
 
 use granlab::dem::BodyState;
 use granlab::dem::{
