@@ -505,10 +505,12 @@ impl Pipeline {
             })
             .chain(std::iter::once(nb))
             .collect();
-        // The chunk of each group's first sphere.
+        // The chunk of each group's first sphere; for a group without bodies (a body of more
+        // than a chunk's spheres spans its chunk), that of the body after it, so that the
+        // list ascends.
         let group_first: Vec<usize> = (0..n_groups)
             .map(|c| {
-                if groups[c] < groups[c + 1] {
+                if groups[c] < nb {
                     first[groups[c]] as usize / SPHERE_CHUNK
                 } else {
                     c

@@ -20,11 +20,11 @@
 //! way: the bed stepped by one `run` on 1, 2 and 3 threads, and one step per call (no drift
 //! ahead), must end bitwise the same.
 
-use granlab::dem::BodyState;
 use granlab::dem::{
     pour, BodyTemplate, CylinderRegion, Pipeline, PourParams, Shape, Wall, WallShape, World,
     WorldParams,
 };
+use granlab::dem::{BodyState, SphereSpec};
 use granlab::math::{vector, Real, Vector};
 
 use super::support::material;
@@ -255,4 +255,65 @@ fn a_bed_ordered_in_space_steps_to_the_same_bits_on_any_number_of_threads() {
             "angular momenta differ"
         );
     }
+}
+
+/// The layered bed with, on top of it, a rigid cube of 11 x 11 x 11 overlapping spheres
+/// (more than a chunk of the contact pass: one chunk lies wholly inside it) falling onto it: a body that spans chunks, and
+/// chunks in which no body ends.
+fn bed_with_a_big_block(threads: usize, steps: u64) -> World {
+    let mut world = layered_bed(threads, 0, false);
+    let grain = world.materials.find("resin").expect("the bed's material");
+    let mut block = Vec::new();
+    for i in 0..11 {
+        for j in 0..11 {
+            for k in 0..11 {
+                // 0.8 D apart: the cube fits the cylinder in any orientation.
+                let c = vector(i as Real - 5.0, j as Real - 5.0, k as Real - 5.0) * (0.8 * D);
+                block.push(SphereSpec::new(c, 0.5 * D));
+            }
+        }
+    }
+    let t = world.add_template(BodyTemplate::new(
+        &Shape::custom("block", block).expect("a valid block"),
+        1170.0,
+    ));
+    let top = world
+        .spheres
+        .position
+        .iter()
+        .map(|p| p.z)
+        .fold(0.0, Real::max);
+    // Clear of the bed whatever the orientation its principal axes give it.
+    let mut s = BodyState::at(vector(0.0, 0.0, top + 7.5 * D));
+    s.velocity = vector(0.0, 0.0, -1.0);
+    world.add_body(t, grain, s);
+    let mut pipeline = Pipeline::new(threads);
+    pipeline.serial_below = 0;
+    pipeline.run(&mut world, steps).expect("no blow-up");
+    world
+}
+
+#[test]
+fn a_body_spanning_chunks_steps_to_the_same_bits_on_any_number_of_threads() {
+    let steps = 2000;
+    let one = bed_with_a_big_block(1, steps);
+    let two = bed_with_a_big_block(2, steps);
+    println!(
+        "bed with a block: {} spheres, {} touching pairs; hashes {:016x} {:016x}",
+        one.spheres.len(),
+        one.contacts.touching,
+        one.state_hash(),
+        two.state_hash()
+    );
+    let block = one.bodies.len() - 1;
+    assert!(
+        one.bodies.velocity[block].z > -0.9,
+        "the block never landed on the bed (v_z = {})",
+        one.bodies.velocity[block].z
+    );
+    assert_eq!(one.state_hash(), two.state_hash(), "1 thread vs 2 threads");
+    assert!(
+        one.bodies.position == two.bodies.position,
+        "positions differ"
+    );
 }
