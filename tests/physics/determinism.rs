@@ -24,13 +24,37 @@ use granlab::dem::{
     pour, BodyTemplate, CylinderRegion, Pipeline, PourParams, Shape, Wall, WallShape, World,
     WorldParams,
 };
-use granlab::dem::{BodyState, SphereSpec};
+use granlab::dem::{BodyState, MaterialId, SphereSpec};
 use granlab::math::{vector, Real, Vector};
 
 use super::support::material;
 
 const D: Real = 1.3e-3;
 const STEPS: u64 = 3000;
+
+/// A floor at z = 0 of material `floor` and, around the z axis, a cylinder of `radius` [m]
+/// of material `side`, holding the particles inside.
+fn add_container(world: &mut World, floor: MaterialId, side: MaterialId, radius: Real) {
+    world.add_wall(Wall::new(
+        "floor",
+        WallShape::Plane {
+            normal: vector(0.0, 0.0, 1.0),
+        },
+        floor,
+        Vector::zeros(),
+    ));
+    world.add_wall(Wall::new(
+        "cylinder",
+        WallShape::Cylinder {
+            axis: vector(0.0, 0.0, 1.0),
+            radius,
+            inside: true,
+            half_length: None,
+        },
+        side,
+        Vector::zeros(),
+    ));
+}
 
 /// The scene poured from `seed`, stepped `STEPS` times on `threads` threads, with the
 /// parallel passes split even though the world is small (`split`), or not.
@@ -42,25 +66,7 @@ fn run(seed: u64, threads: usize, split: bool) -> World {
     let slick = world
         .add_material(material("mould", 1.0e7, 0.0, 0.5))
         .expect("valid material");
-    world.add_wall(Wall::new(
-        "floor",
-        WallShape::Plane {
-            normal: vector(0.0, 0.0, 1.0),
-        },
-        grain,
-        Vector::zeros(),
-    ));
-    world.add_wall(Wall::new(
-        "cylinder",
-        WallShape::Cylinder {
-            axis: vector(0.0, 0.0, 1.0),
-            radius: 0.02,
-            inside: true,
-            half_length: None,
-        },
-        slick,
-        Vector::zeros(),
-    ));
+    add_container(&mut world, grain, slick, 0.02);
     let z = world.add_template(BodyTemplate::new(&Shape::z(D), 1170.0));
     let s = world.add_template(BodyTemplate::new(&Shape::sphere(1.5 * D), 1170.0));
     let region = CylinderRegion {
@@ -145,26 +151,8 @@ fn layered_bed(threads: usize, steps: u64, one_by_one: bool) -> World {
     let grain = world
         .add_material(material("resin", 1.0e7, 0.5, 0.5))
         .expect("valid material");
-    world.add_wall(Wall::new(
-        "floor",
-        WallShape::Plane {
-            normal: vector(0.0, 0.0, 1.0),
-        },
-        grain,
-        Vector::zeros(),
-    ));
     let radius = 0.012;
-    world.add_wall(Wall::new(
-        "cylinder",
-        WallShape::Cylinder {
-            axis: vector(0.0, 0.0, 1.0),
-            radius,
-            inside: true,
-            half_length: None,
-        },
-        grain,
-        Vector::zeros(),
-    ));
+    add_container(&mut world, grain, grain, radius);
     let t = world.add_template(BodyTemplate::new(&Shape::sphere(D), 1170.0));
     let a = 1.02 * D;
     let rmax = radius - 0.6 * D;
