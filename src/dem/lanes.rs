@@ -48,6 +48,15 @@ impl Kin {
         }
     }
 
+    /// Sets every field, as [`Kin::new`] makes them, in place.
+    #[inline(always)]
+    pub fn set(&mut self, v: Vector, w: Vector, inv_m: Real, material: MaterialId) {
+        self.v = v;
+        self.w = w;
+        self.inv_m = inv_m;
+        self.material = material.0 as u64;
+    }
+
     pub fn material(&self) -> MaterialId {
         MaterialId(self.material as u16)
     }

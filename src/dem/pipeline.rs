@@ -1001,6 +1001,66 @@ fn kick_drift_body(inp: &BodyInputs, m: &mut BodiesMut, k: usize, flag: &mut Bod
     }
 }
 
+/// [`finish_group`]'s second half kick, then [`kick_drift_body`], of body `k` of `m`, a plain
+/// sphere (one sphere, isotropic: no orientation), whose sums are `f` and `t`, sphere `g`:
+/// the same operations in the same order, on values held in registers and stored once
+/// (stores read back at once, or records built on the stack and copied, stall the loads
+/// that follow them).
+#[inline(always)]
+fn kick_drift_plain(
+    inp: &BodyInputs,
+    m: &mut BodiesMut,
+    k: usize,
+    g: usize,
+    f: Vector,
+    t: Vector,
+    flag: &mut BodyFlag,
+) {
+    let i = m.body0 + k;
+    let (dt, half) = (inp.dt, inp.half);
+    let (inv_mass, inv_inertia) = (inp.inv_mass[i], inp.inv_inertia[i].x);
+    // The second half kick (its angular velocity is overwritten by the drift's below).
+    let mut v = m.v[k] + f * (half * inv_mass);
+    let mut l = m.l[k] + t * half;
+    // The next step's first half kick and drift.
+    v += f * (half * inv_mass);
+    let step = v * dt;
+    let x = m.x[k] + step;
+    l += t * half;
+    let w = l * inv_inertia;
+    let s = g - m.sphere0;
+    let px = x + m.pa[s];
+    if inp.track {
+        flag.max_disp2 = flag.max_disp2.max((px - inp.reference[g]).norm_squared());
+    }
+    m.v[k] = v;
+    m.x[k] = x;
+    m.l[k] = l;
+    m.w[k] = w;
+    m.px[s] = px;
+    m.pg[s] = Geo {
+        x: px,
+        r: inp.radius[g],
+    };
+    m.pk[s].set(v, w, inp.inv_m[g], inp.material[g]);
+    // x * 0 is 0 for a finite x and NaN otherwise: one test for all nine components.
+    let zero = |a: &Vector| a.x * 0.0 + a.y * 0.0 + a.z * 0.0;
+    if zero(&v) + zero(&x) + zero(&l) != 0.0 && flag.non_finite.is_none() {
+        let bad = if !v.iter().all(|c| c.is_finite()) {
+            "velocity"
+        } else if !x.iter().all(|c| c.is_finite()) {
+            "position"
+        } else {
+            "angular momentum"
+        };
+        flag.non_finite = Some((i as u32, bad));
+    }
+    let d2 = step.norm_squared();
+    if d2 > inp.limit * inp.limit && flag.too_far.is_none() {
+        flag.too_far = Some((i as u32, d2.sqrt()));
+    }
+}
+
 /// Where a body finds its spheres' sums: the chunks' windows from chunk `base` on, the
 /// lowest chunk whose window reaches each chunk (from `base` on too), and the far shares sorted by sphere (stably: for each
 /// sphere in chunk order, then in the order of evaluation); they may hold other spheres'.
@@ -1059,7 +1119,9 @@ fn finish_group(inp: &BodyInputs, m: &mut BodiesMut, sums: &Sums) -> BodyFlag {
         }
         m.f[k] = fb;
         m.t[k] = tb;
-        if kick {
+        if kick && drift && inp.iso[i] && inp.count[i] == 1 {
+            kick_drift_plain(inp, m, k, s0, fb, tb, &mut flag);
+        } else if kick {
             m.v[k] += fb * (half * inp.inv_mass[i]);
             m.l[k] += tb * half;
             // Full-step angular velocity from the full-step angular momentum.
@@ -1406,19 +1468,26 @@ fn contact_chunk(
             } else {
                 far.push((j as u32, share));
             }
-            st.energy += res.energy[l];
-            let delta = res.delta[l];
-            let (ri, rj) = (batch.ri[l], batch.rj[l]);
-            let r_min = ri.min(rj);
-            if delta > st.worst.0 * r_min {
-                st.worst = (delta / r_min, (s0 + k) as u32, pj[p]);
+        }
+        if want_energy {
+            for &e in &res.energy[..group.len()] {
+                st.energy += e;
+            }
+        }
+        // The worst overlap of the batch, as a fraction of the smaller radius (over all
+        // lanes at once; a short group's spare lanes repeat its last pair), and the first
+        // pair to reach it, when it is worse than the chunk's so far.
+        let q: [Real; LANES] =
+            std::array::from_fn(|l| res.delta[l] / batch.ri[l].min(batch.rj[l]));
+        let q_max = q.iter().fold(Real::NEG_INFINITY, |a, &b| a.max(b));
+        if q_max > st.worst.0 {
+            if let Some(l) = q.iter().position(|&x| x == q_max) {
+                let (p, k) = group[l.min(group.len() - 1)];
+                st.worst = (q_max, s0 as u32 + k, pj[p as usize]);
             }
         }
     }
     st.touching = n_touch as u64;
-    if !want_energy {
-        st.energy = 0.0;
-    }
     // c. Wall contacts.
     for k in 0..len {
         let i = s0 + k;
