@@ -204,15 +204,21 @@ pub fn pour(
             let p = centre + c;
             grid.entry(key(&p)).or_default().push((p, *r));
         }
-        let state = BodyState {
+        placed.push(BodyState {
             position: centre,
             orientation: q,
             velocity: params.velocity,
             angular_velocity: Vector::zeros(),
-        };
-        placed.push(world.add_body(template, material, state));
+        });
     }
-    Ok(placed)
+    // Numbered from the bottom up: the poured particles settle roughly in the order of
+    // their heights, so that bodies near in space are near in number, and so in memory
+    // (the contact pass reads a partner's records by number).
+    placed.sort_by(|a, b| a.position.z.total_cmp(&b.position.z));
+    Ok(placed
+        .into_iter()
+        .map(|state| world.add_body(template, material, state))
+        .collect())
 }
 
 /// A random orientation: uniform on SO(3), or a uniform yaw about z composed with a tilt

@@ -207,6 +207,11 @@ pub fn prepare(
         }
         BenchScene::Z1000 => {
             world.params.dt = 2e-5;
+            // Clumps of these soft grains land at up to 2.3 m/s after the 0.26 m fall: a
+            // head-on sphere-sphere impact of two such clumps overlaps by a third of the
+            // radius (Hertz), beyond the default guard of 0.2; the bed settles far below it.
+            let guard = world.params.max_overlap;
+            world.params.max_overlap = 0.5;
             pipeline
                 .run(&mut world, 15_000)
                 .map_err(SettleError::from)?;
@@ -219,6 +224,7 @@ pub fn prepare(
             };
             settle(&mut world, pipeline, &p)?;
             world.params.viscous_damping = 0.0;
+            world.params.max_overlap = guard;
         }
     }
     world.params.dt = 5e-6;

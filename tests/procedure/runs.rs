@@ -65,11 +65,12 @@ fn pull_test_lifts_the_hook_and_reruns_identically() {
         ext.iter().cloned().fold(0.0, f64::max) >= 10.0 - 1e-9,
         "{last}"
     );
-    // The wire was taut while the hook came up.
+    // The wire was taut while the crosshead lifted the hook (when the crosshead stops at
+    // 10 mm the hook rides on by its momentum and may slacken the wire for a moment).
     assert!(
         samples
             .iter()
-            .filter(|s| s["extension"].as_f64().unwrap() > 2.0)
+            .filter(|s| (2.0..10.0 - 1e-6).contains(&s["extension"].as_f64().unwrap()))
             .all(|s| s["contact"].as_f64().unwrap() == 1.0),
         "slack while pulling"
     );
