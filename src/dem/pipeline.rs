@@ -609,25 +609,13 @@ impl Pipeline {
             let t_bodies = tick(self.profile);
             if !deferred.is_empty() {
                 // The far shares in chunk order, sorted (stably) by sphere: a counting sort.
-                let n_far: usize = self.far.iter().map(Vec::len).sum();
-                self.far_sorted.clear();
-                if n_far > 0 {
-                    let at = &mut self.far_at;
-                    at.clear();
-                    at.resize(n + 1, 0);
-                    for &(j, _) in self.far.iter().flatten() {
-                        at[j as usize + 1] += 1;
-                    }
-                    for s in 0..n {
-                        at[s + 1] += at[s];
-                    }
-                    self.far_sorted.resize(n_far, (0, PairOut::default()));
-                    for &e in self.far.iter().flatten() {
-                        let slot = &mut at[e.0 as usize];
-                        self.far_sorted[*slot as usize] = e;
-                        *slot += 1;
-                    }
-                }
+                sort_by_sphere(
+                    self.far.iter().flatten(),
+                    0,
+                    n,
+                    &mut self.far_at,
+                    &mut self.far_sorted,
+                );
                 // The lowest chunk whose window reaches each chunk (the windows of chunks no
                 // waiting group needs were handed on, empty).
                 let shares = &self.shares;
@@ -961,24 +949,28 @@ fn kick_drift_body(inp: &BodyInputs, m: &mut BodiesMut, k: usize, flag: &mut Bod
         m.pk[s0] = Kin::new(m.v[k], m.w[k], inp.inv_m[g], inp.material[g]);
     } else {
         // One rotation matrix per body is cheaper than a quaternion product per sphere.
+        // Values held in registers and stored once (see [`kick_drift_plain`]).
         let rot = m.q[k].to_rotation_matrix();
+        let (x, v, w) = (m.x[k], m.v[k], m.w[k]);
+        // The largest displacement in a register: through `flag`, each sphere's maximum
+        // waited on the store of the one before.
+        let mut max_disp2 = flag.max_disp2;
         for t in s0..s0 + ns {
             let g = m.sphere0 + t;
             let arm = rot * inp.local[g];
-            m.pa[t] = arm;
-            m.px[t] = m.x[k] + arm;
+            let px = x + arm;
             if inp.track {
-                flag.max_disp2 = flag
-                    .max_disp2
-                    .max((m.px[t] - inp.reference[g]).norm_squared());
+                max_disp2 = max_disp2.max((px - inp.reference[g]).norm_squared());
             }
+            m.pa[t] = arm;
+            m.px[t] = px;
             m.pg[t] = Geo {
-                x: m.px[t],
+                x: px,
                 r: inp.radius[g],
             };
-            let vs = m.v[k] + m.w[k].cross(&arm);
-            m.pk[t] = Kin::new(vs, m.w[k], inp.inv_m[g], inp.material[g]);
+            m.pk[t].set(v + w.cross(&arm), w, inp.inv_m[g], inp.material[g]);
         }
+        flag.max_disp2 = max_disp2;
     }
     if flag.non_finite.is_none() {
         // A bad velocity also spoils the position: name the cause.
@@ -1262,8 +1254,10 @@ fn sweep<'b>(
         groups,
     } = work;
     // The far shares for spheres of this range not yet summed, in the order they came.
-    let mut inbox: Vec<(u32, PairOut)> = Vec::new();
-    let mut mine: Vec<(u32, PairOut)> = Vec::new();
+    // Kept per chunk of the sphere they are for (so that a group looks only at its own
+    // chunks' shares), each in the order they came.
+    let mut inbox: Vec<Vec<(u32, PairOut)>> = vec![Vec::new(); hi - lo];
+    let (mut mine, mut gathered, mut at) = (Vec::new(), Vec::new(), Vec::new());
     let mut finished = vec![false; hi - lo];
     // Per chunk, the lowest chunk of the range whose window reaches it.
     let mut reached: Vec<usize> = (lo..hi).collect();
@@ -1298,7 +1292,9 @@ fn sweep<'b>(
         );
         done.stats.push(st);
         let end = (hi * SPHERE_CHUNK) as u32;
-        inbox.extend(far[c - lo].iter().filter(|&&(j, _)| j < end));
+        for &e in far[c - lo].iter().filter(|&&(j, _)| j < end) {
+            inbox[e.0 as usize / SPHERE_CHUNK - lo].push(e);
+        }
         // The last chunk the window reaches, and the last group with a sphere there.
         let reach = (c * SPHERE_CHUNK + shares[c - lo].len()).saturating_sub(1) / SPHERE_CHUNK;
         let mut last = c;
@@ -1317,14 +1313,21 @@ fn sweep<'b>(
         let ready = g.x.is_empty() || (from >= lo && (from..=c).all(|cc| plan.lowest[cc] >= lo));
         finished[c - lo] = ready;
         if ready && !g.x.is_empty() {
-            mine.clear();
-            if !inbox.is_empty() {
-                let (a, b) = (g.sphere0 as u32, (g.sphere0 + g.px.len()) as u32);
-                let ours = |j: u32| (a..b).contains(&j);
-                mine.extend(inbox.iter().filter(|&&(j, _)| ours(j)));
-                mine.sort_by_key(|&(j, _)| j);
-                inbox.retain(|&(j, _)| !ours(j));
+            // The group's far shares, from the chunks its spheres are in (a share for a
+            // sphere below the group's is one for a group that waits for the later pass,
+            // which reads them from the far lists: dropped here), sorted by sphere.
+            let (a, b) = (g.sphere0, g.sphere0 + g.px.len());
+            gathered.clear();
+            for d in a / SPHERE_CHUNK..=(b - 1) / SPHERE_CHUNK {
+                let bucket = &mut inbox[d - lo];
+                gathered.extend(bucket.iter().filter(|&&(j, _)| (a..b).contains(&(j as usize))));
+                if (d + 1) * SPHERE_CHUNK <= b {
+                    bucket.clear();
+                } else {
+                    bucket.retain(|&(j, _)| j as usize >= b);
+                }
             }
+            sort_by_sphere(gathered.iter(), a, b, &mut at, &mut mine);
             let sums = Sums {
                 shares,
                 base: lo,
@@ -1352,6 +1355,35 @@ fn sweep<'b>(
         shares[slot].clear();
     }
     done
+}
+
+/// `shares` (each for a sphere in `a..b`) into `out`, sorted by sphere and, for each
+/// sphere, in their order in `shares` (a counting sort; `at` is its scratch).
+fn sort_by_sphere<'s>(
+    shares: impl Iterator<Item = &'s (u32, PairOut)> + Clone,
+    a: usize,
+    b: usize,
+    at: &mut Vec<u32>,
+    out: &mut Vec<(u32, PairOut)>,
+) {
+    out.clear();
+    if shares.clone().next().is_none() {
+        return;
+    }
+    at.clear();
+    at.resize(b - a + 1, 0);
+    for &(j, _) in shares.clone() {
+        at[j as usize - a + 1] += 1;
+    }
+    for s in 0..b - a {
+        at[s + 1] += at[s];
+    }
+    out.resize(at[b - a] as usize, (0, PairOut::default()));
+    for &e in shares {
+        let slot = &mut at[e.0 as usize - a];
+        out[*slot as usize] = e;
+        *slot += 1;
+    }
 }
 
 /// Chunk `c` of the contact pass: selects its touching pairs, evaluates them [`LANES`] at
@@ -1628,34 +1660,56 @@ pub(crate) fn rotate_free(
     inv_inertia: &Vector,
     dt: Real,
 ) -> (Rotation, Vector) {
-    let mut lb = q.inverse() * l;
+    let lb = q.inverse() * l;
     let qq = q.quaternion();
-    // (w, v) with v = (i, j, k).
-    let (mut w, mut v) = (qq.w, Vector::new(qq.i, qq.j, qq.k));
-    let mut sub = |axis: usize, h: Real| {
-        let theta = h * lb[axis] * inv_inertia[axis];
+    // (w, v) with v = (i, j, k); plain arrays, so that every index below is a constant.
+    let mut r = FreeRotation {
+        w: qq.w,
+        v: [qq.i, qq.j, qq.k],
+        lb: [lb.x, lb.y, lb.z],
+        inv: [inv_inertia.x, inv_inertia.y, inv_inertia.z],
+    };
+    r.sub::<0>(0.5 * dt);
+    r.sub::<1>(0.5 * dt);
+    r.sub::<2>(dt);
+    r.sub::<1>(0.5 * dt);
+    r.sub::<0>(0.5 * dt);
+    let [i, j, k] = r.v;
+    let qn = Rotation::new_normalize(nalgebra::Quaternion::new(r.w, i, j, k));
+    let wn = qn * Vector::from(r.lb).component_mul(inv_inertia);
+    (qn, wn)
+}
+
+/// The state [`rotate_free`] carries through its sub-rotations: the orientation `(w, v)`
+/// and the angular momentum in the body frame, with the inverse principal moments.
+struct FreeRotation {
+    w: Real,
+    v: [Real; 3],
+    lb: [Real; 3],
+    inv: [Real; 3],
+}
+
+impl FreeRotation {
+    /// The exact free rotation about principal axis `K` over `h`.
+    #[inline(always)]
+    fn sub<const K: usize>(&mut self, h: Real) {
+        let (a, b) = ((K + 1) % 3, (K + 2) % 3);
+        let theta = h * self.lb[K] * self.inv[K];
         let (s, c) = sin_cos(0.5 * theta);
-        let (a, b) = ((axis + 1) % 3, (axis + 2) % 3);
-        // q <- q * (c + s e_axis), the Hamilton product written out for a unit axis.
-        let (vk, va, vb) = (v[axis], v[a], v[b]);
-        v[axis] = c * vk + w * s;
+        // q <- q * (c + s e_K), the Hamilton product written out for a unit axis.
+        let (w, v) = (self.w, &mut self.v);
+        let (vk, va, vb) = (v[K], v[a], v[b]);
+        v[K] = c * vk + w * s;
         v[a] = c * va + vb * s;
         v[b] = c * vb - va * s;
-        w = c * w - vk * s;
-        // lb <- rot_axis(-theta) lb, with sin and cos of the full angle from the half angle.
+        self.w = c * w - vk * s;
+        // lb <- rot_K(-theta) lb, with sin and cos of the full angle from the half angle.
         let (st, ct) = (2.0 * s * c, c * c - s * s);
+        let lb = &mut self.lb;
         let (ua, ub) = (lb[a], lb[b]);
         lb[a] = ct * ua + st * ub;
         lb[b] = -st * ua + ct * ub;
-    };
-    sub(0, 0.5 * dt);
-    sub(1, 0.5 * dt);
-    sub(2, dt);
-    sub(1, 0.5 * dt);
-    sub(0, 0.5 * dt);
-    let qn = Rotation::new_normalize(nalgebra::Quaternion::new(w, v.x, v.y, v.z));
-    let wn = qn * lb.component_mul(inv_inertia);
-    (qn, wn)
+    }
 }
 
 /// Asks the cache for the line holding `x` (a hint: no effect on results).
