@@ -918,14 +918,20 @@ fn body_views_of<'a>(
 /// `m.t`; writes its spheres' positions, arms and records, and raises `flag`.
 #[inline(always)]
 fn kick_drift_body(inp: &BodyInputs, m: &mut BodiesMut, k: usize, flag: &mut BodyFlag) {
+    kick_move_body(inp, m, k);
+    place_spheres(inp, m, k, flag);
+}
+
+/// The body part of [`kick_drift_body`]: the first half kick, the drift of the centre and
+/// the free rotation (a long chain of dependent operations, which the CPU overlaps with the
+/// next body's when nothing else lies between them: see [`finish_group`]).
+#[inline(always)]
+fn kick_move_body(inp: &BodyInputs, m: &mut BodiesMut, k: usize) {
     let i = m.body0 + k;
     let (dt, half) = (inp.dt, inp.half);
     m.v[k] += m.f[k] * (half * inp.inv_mass[i]);
-    let step = m.v[k] * dt;
-    m.x[k] += step;
+    m.x[k] += m.v[k] * dt;
     m.l[k] += m.t[k] * half;
-    let s0 = inp.first[i] as usize - m.sphere0;
-    let ns = inp.count[i] as usize;
     if inp.iso[i] {
         m.w[k] = m.l[k] * inp.inv_inertia[i].x;
     } else {
@@ -933,20 +939,29 @@ fn kick_drift_body(inp: &BodyInputs, m: &mut BodiesMut, k: usize, flag: &mut Bod
         m.q[k] = qn;
         m.w[k] = wn;
     }
+}
+
+/// The sphere part of [`kick_drift_body`], after [`kick_move_body`]: places body `k`'s
+/// spheres and writes their records, and raises `flag` (for the lowest body raising each
+/// flag, so that the order the bodies come in does not matter).
+#[inline(always)]
+fn place_spheres(inp: &BodyInputs, m: &mut BodiesMut, k: usize, flag: &mut BodyFlag) {
+    let i = m.body0 + k;
+    let s0 = inp.first[i] as usize - m.sphere0;
+    let ns = inp.count[i] as usize;
     if inp.iso[i] && ns == 1 {
         // A plain sphere: its arm is the (zero) local offset, set once.
         let g = m.sphere0 + s0;
-        m.px[s0] = m.x[k] + m.pa[s0];
+        let px = m.x[k] + m.pa[s0];
         if inp.track {
-            flag.max_disp2 = flag
-                .max_disp2
-                .max((m.px[s0] - inp.reference[g]).norm_squared());
+            flag.max_disp2 = flag.max_disp2.max((px - inp.reference[g]).norm_squared());
         }
+        m.px[s0] = px;
         m.pg[s0] = Geo {
-            x: m.px[s0],
+            x: px,
             r: inp.radius[g],
         };
-        m.pk[s0] = Kin::new(m.v[k], m.w[k], inp.inv_m[g], inp.material[g]);
+        m.pk[s0].set(m.v[k], m.w[k], inp.inv_m[g], inp.material[g]);
     } else {
         // One rotation matrix per body is cheaper than a quaternion product per sphere.
         // Values held in registers and stored once (see [`kick_drift_plain`]).
@@ -972,24 +987,38 @@ fn kick_drift_body(inp: &BodyInputs, m: &mut BodiesMut, k: usize, flag: &mut Bod
         }
         flag.max_disp2 = max_disp2;
     }
-    if flag.non_finite.is_none() {
-        // A bad velocity also spoils the position: name the cause.
-        let bad = if !m.v[k].iter().all(|c| c.is_finite()) {
-            Some("velocity")
-        } else if !m.x[k].iter().all(|c| c.is_finite()) {
-            Some("position")
-        } else if !m.l[k].iter().all(|c| c.is_finite()) {
-            Some("angular momentum")
+    raise(flag, i, &m.v[k], &m.x[k], &m.l[k], m.v[k] * inp.dt, inp.limit);
+}
+
+/// Raises `flag` for body `i` after its drift: a non-finite velocity, position or angular
+/// momentum `v`, `x`, `l` (a bad velocity also spoils the position: the cause is named),
+/// a `step` longer than `limit`; each only if no lower body raised it.
+#[inline(always)]
+fn raise(
+    flag: &mut BodyFlag,
+    i: usize,
+    v: &Vector,
+    x: &Vector,
+    l: &Vector,
+    step: Vector,
+    limit: Real,
+) {
+    let i = i as u32;
+    // x * 0 is 0 for a finite x and NaN otherwise: one test for all nine components.
+    let zero = |a: &Vector| a.x * 0.0 + a.y * 0.0 + a.z * 0.0;
+    if zero(v) + zero(x) + zero(l) != 0.0 && flag.non_finite.is_none_or(|(b, _)| i < b) {
+        let bad = if !v.iter().all(|c| c.is_finite()) {
+            "velocity"
+        } else if !x.iter().all(|c| c.is_finite()) {
+            "position"
         } else {
-            None
+            "angular momentum"
         };
-        if let Some(what) = bad {
-            flag.non_finite = Some((i as u32, what));
-        }
+        flag.non_finite = Some((i, bad));
     }
     let d2 = step.norm_squared();
-    if d2 > inp.limit * inp.limit && flag.too_far.is_none() {
-        flag.too_far = Some((i as u32, d2.sqrt()));
+    if d2 > limit * limit && flag.too_far.is_none_or(|(b, _)| i < b) {
+        flag.too_far = Some((i, d2.sqrt()));
     }
 }
 
@@ -1035,22 +1064,7 @@ fn kick_drift_plain(
         r: inp.radius[g],
     };
     m.pk[s].set(v, w, inp.inv_m[g], inp.material[g]);
-    // x * 0 is 0 for a finite x and NaN otherwise: one test for all nine components.
-    let zero = |a: &Vector| a.x * 0.0 + a.y * 0.0 + a.z * 0.0;
-    if zero(&v) + zero(&x) + zero(&l) != 0.0 && flag.non_finite.is_none() {
-        let bad = if !v.iter().all(|c| c.is_finite()) {
-            "velocity"
-        } else if !x.iter().all(|c| c.is_finite()) {
-            "position"
-        } else {
-            "angular momentum"
-        };
-        flag.non_finite = Some((i as u32, bad));
-    }
-    let d2 = step.norm_squared();
-    if d2 > inp.limit * inp.limit && flag.too_far.is_none() {
-        flag.too_far = Some((i as u32, d2.sqrt()));
-    }
+    raise(flag, i, &v, &x, &l, step, inp.limit);
 }
 
 /// Where a body finds its spheres' sums: the chunks' windows from chunk `base` on, the
@@ -1116,14 +1130,32 @@ fn finish_group(inp: &BodyInputs, m: &mut BodiesMut, sums: &Sums) -> BodyFlag {
         } else if kick {
             m.v[k] += fb * (half * inp.inv_mass[i]);
             m.l[k] += tb * half;
+            if drift {
+                // Moved below (its angular velocity is the drift's).
+                continue;
+            }
             // Full-step angular velocity from the full-step angular momentum.
             m.w[k] = if inp.iso[i] {
                 m.l[k] * inp.inv_inertia[i].x
             } else {
                 m.q[k] * (m.q[k].inverse() * m.l[k]).component_mul(&inp.inv_inertia[i])
             };
-            if drift {
-                kick_drift_body(inp, m, k, &mut flag);
+        }
+    }
+    if kick && drift {
+        // The other bodies' drift, in two passes: their free rotations (each a chain of
+        // dependent operations) one after another, so that the CPU runs several side by
+        // side, then their spheres.
+        let body0 = m.body0;
+        let plain = |k: usize| inp.iso[body0 + k] && inp.count[body0 + k] == 1;
+        for k in 0..m.x.len() {
+            if !plain(k) {
+                kick_move_body(inp, m, k);
+            }
+        }
+        for k in 0..m.x.len() {
+            if !plain(k) {
+                place_spheres(inp, m, k, &mut flag);
             }
         }
     }
