@@ -153,15 +153,11 @@ pub struct Pipeline {
     /// spheres first, then the spheres above it that its pairs reach (see [`Pipeline::forces`]).
     shares: Vec<Vec<PairOut>>,
     /// Per chunk of spheres, the shares of spheres beyond its halo: `(sphere, share)` in
-    /// evaluation order.
-    far: Vec<Vec<(u32, PairOut)>>,
+    /// evaluation order, by the chunk of the sphere.
+    far: Vec<FarShares>,
     /// Per range of the sweep, the touching pairs `(pair, sphere in chunk)` of its chunk
     /// at hand.
     touching: Vec<Vec<(u32, u32)>>,
-    /// The far shares sorted by sphere (stably, so in chunk order for each), and the
-    /// counts of the sort.
-    far_sorted: Vec<(u32, PairOut)>,
-    far_at: Vec<u32>,
     /// The spheres' records the next contact pass reads.
     geo: Vec<Geo>,
     kin: Vec<Kin>,
@@ -205,8 +201,6 @@ impl Pipeline {
             shares: Vec::new(),
             far: Vec::new(),
             touching: Vec::new(),
-            far_sorted: Vec::new(),
-            far_at: Vec::new(),
             geo: Vec::new(),
             kin: Vec::new(),
             geo_next: Vec::new(),
@@ -449,6 +443,9 @@ impl Pipeline {
         let n_chunks = n.div_ceil(SPHERE_CHUNK);
         self.shares.resize_with(n_chunks, Vec::new);
         self.far.resize_with(n_chunks, Vec::new);
+        for f in &mut self.far {
+            f.resize_with(n_chunks, Vec::new);
+        }
         if !kick || self.kin.len() != n {
             let w: &World = world;
             (self.geo, self.kin) = (0..n).map(|i| records(w, i)).unzip();
@@ -608,14 +605,6 @@ impl Pipeline {
             tock(t_contacts, &mut self.stats.phases.contacts);
             let t_bodies = tick(self.profile);
             if !deferred.is_empty() {
-                // The far shares in chunk order, sorted (stably) by sphere: a counting sort.
-                sort_by_sphere(
-                    self.far.iter().flatten(),
-                    0,
-                    n,
-                    &mut self.far_at,
-                    &mut self.far_sorted,
-                );
                 // The lowest chunk whose window reaches each chunk (the windows of chunks no
                 // waiting group needs were handed on, empty).
                 let shares = &self.shares;
@@ -626,16 +615,21 @@ impl Pipeline {
                             .unwrap_or(c)
                     })
                     .collect();
-                let sums = Sums {
-                    shares,
-                    base: 0,
-                    lowest: &reached,
-                    far: &self.far_sorted,
-                };
+                let far = &self.far;
                 let finished: Vec<(usize, BodyFlag)> = deferred
                     .into_par_iter()
                     .with_min_len(split)
-                    .map(|(c, mut g)| (c, finish_group(&inputs, &mut g, &sums)))
+                    .map_init(FarScratch::default, |scratch, (c, mut g)| {
+                        // Its far shares from every chunk up to its own, in chunk order.
+                        let mine = scratch.gather(far.iter().take(c + 1), &g);
+                        let sums = Sums {
+                            shares,
+                            base: 0,
+                            lowest: &reached,
+                            far: mine,
+                        };
+                        (c, finish_group(&inputs, &mut g, &sums))
+                    })
                     .collect();
                 body_flags.extend(finished);
             }
@@ -987,7 +981,15 @@ fn place_spheres(inp: &BodyInputs, m: &mut BodiesMut, k: usize, flag: &mut BodyF
         }
         flag.max_disp2 = max_disp2;
     }
-    raise(flag, i, &m.v[k], &m.x[k], &m.l[k], m.v[k] * inp.dt, inp.limit);
+    raise(
+        flag,
+        i,
+        &m.v[k],
+        &m.x[k],
+        &m.l[k],
+        m.v[k] * inp.dt,
+        inp.limit,
+    );
 }
 
 /// Raises `flag` for body `i` after its drift: a non-finite velocity, position or angular
@@ -1243,7 +1245,7 @@ struct RangeWork<'s, 'b> {
     lo: usize,
     hi: usize,
     shares: &'s mut [Vec<PairOut>],
-    far: &'s mut [Vec<(u32, PairOut)>],
+    far: &'s mut [FarShares],
     touching: &'s mut Vec<(u32, u32)>,
     hist: Vec<&'s mut [Vector]>,
     flags: Vec<&'s mut [bool]>,
@@ -1286,10 +1288,7 @@ fn sweep<'b>(
         groups,
     } = work;
     // The far shares for spheres of this range not yet summed, in the order they came.
-    // Kept per chunk of the sphere they are for (so that a group looks only at its own
-    // chunks' shares), each in the order they came.
-    let mut inbox: Vec<Vec<(u32, PairOut)>> = vec![Vec::new(); hi - lo];
-    let (mut mine, mut gathered, mut at) = (Vec::new(), Vec::new(), Vec::new());
+    let mut scratch = FarScratch::default();
     let mut finished = vec![false; hi - lo];
     // Per chunk, the lowest chunk of the range whose window reaches it.
     let mut reached: Vec<usize> = (lo..hi).collect();
@@ -1323,10 +1322,6 @@ fn sweep<'b>(
             fl,
         );
         done.stats.push(st);
-        let end = (hi * SPHERE_CHUNK) as u32;
-        for &e in far[c - lo].iter().filter(|&&(j, _)| j < end) {
-            inbox[e.0 as usize / SPHERE_CHUNK - lo].push(e);
-        }
         // The last chunk the window reaches, and the last group with a sphere there.
         let reach = (c * SPHERE_CHUNK + shares[c - lo].len()).saturating_sub(1) / SPHERE_CHUNK;
         let mut last = c;
@@ -1345,26 +1340,13 @@ fn sweep<'b>(
         let ready = g.x.is_empty() || (from >= lo && (from..=c).all(|cc| plan.lowest[cc] >= lo));
         finished[c - lo] = ready;
         if ready && !g.x.is_empty() {
-            // The group's far shares, from the chunks its spheres are in (a share for a
-            // sphere below the group's is one for a group that waits for the later pass,
-            // which reads them from the far lists: dropped here), sorted by sphere.
-            let (a, b) = (g.sphere0, g.sphere0 + g.px.len());
-            gathered.clear();
-            for d in a / SPHERE_CHUNK..=(b - 1) / SPHERE_CHUNK {
-                let bucket = &mut inbox[d - lo];
-                gathered.extend(bucket.iter().filter(|&&(j, _)| (a..b).contains(&(j as usize))));
-                if (d + 1) * SPHERE_CHUNK <= b {
-                    bucket.clear();
-                } else {
-                    bucket.retain(|&(j, _)| j as usize >= b);
-                }
-            }
-            sort_by_sphere(gathered.iter(), a, b, &mut at, &mut mine);
+            // The group's far shares: no chunk below the range reaches it.
+            let mine = scratch.gather(far.iter().take(c + 1 - lo), &g);
             let sums = Sums {
                 shares,
                 base: lo,
                 lowest: &reached,
-                far: &mine,
+                far: mine,
             };
             done.flags.push((c, finish_group(inp, &mut g, &sums)));
         } else if !ready {
@@ -1389,32 +1371,59 @@ fn sweep<'b>(
     done
 }
 
-/// `shares` (each for a sphere in `a..b`) into `out`, sorted by sphere and, for each
-/// sphere, in their order in `shares` (a counting sort; `at` is its scratch).
-fn sort_by_sphere<'s>(
-    shares: impl Iterator<Item = &'s (u32, PairOut)> + Clone,
-    a: usize,
-    b: usize,
-    at: &mut Vec<u32>,
-    out: &mut Vec<(u32, PairOut)>,
-) {
-    out.clear();
-    if shares.clone().next().is_none() {
-        return;
-    }
-    at.clear();
-    at.resize(b - a + 1, 0);
-    for &(j, _) in shares.clone() {
-        at[j as usize - a + 1] += 1;
-    }
-    for s in 0..b - a {
-        at[s + 1] += at[s];
-    }
-    out.resize(at[b - a] as usize, (0, PairOut::default()));
-    for &e in shares {
-        let slot = &mut at[e.0 as usize - a];
-        out[*slot as usize] = e;
-        *slot += 1;
+/// A chunk's far shares, by the chunk of their sphere: `(sphere, share)` in the order they
+/// were evaluated.
+type FarShares = Vec<Vec<(u32, PairOut)>>;
+
+/// Scratch of [`FarScratch::gather`].
+#[derive(Default)]
+struct FarScratch {
+    gathered: Vec<(u32, PairOut)>,
+    at: Vec<u32>,
+    sorted: Vec<(u32, PairOut)>,
+}
+
+impl FarScratch {
+    /// The far shares for the spheres of group `g` from the chunks `lists` (in chunk
+    /// order), sorted by sphere and, for each sphere, in chunk order and then in the order
+    /// of evaluation (a counting sort over the group's spheres).
+    fn gather<'s, 'l>(
+        &'s mut self,
+        lists: impl Iterator<Item = &'l FarShares>,
+        g: &BodiesMut,
+    ) -> &'s [(u32, PairOut)] {
+        let (a, b) = (g.sphere0, g.sphere0 + g.px.len());
+        self.gathered.clear();
+        self.sorted.clear();
+        if a == b {
+            return &self.sorted;
+        }
+        let ours = |&&(j, _): &&(u32, PairOut)| (a..b).contains(&(j as usize));
+        for list in lists {
+            for bucket in &list[a / SPHERE_CHUNK..=(b - 1) / SPHERE_CHUNK] {
+                self.gathered.extend(bucket.iter().filter(ours));
+            }
+        }
+        if self.gathered.is_empty() {
+            return &self.sorted;
+        }
+        let at = &mut self.at;
+        at.clear();
+        at.resize(b - a + 1, 0);
+        for &(j, _) in &self.gathered {
+            at[j as usize - a + 1] += 1;
+        }
+        for s in 0..b - a {
+            at[s + 1] += at[s];
+        }
+        self.sorted
+            .resize(self.gathered.len(), (0, PairOut::default()));
+        for &e in &self.gathered {
+            let slot = &mut at[e.0 as usize - a];
+            self.sorted[*slot as usize] = e;
+            *slot += 1;
+        }
+        &self.sorted
     }
 }
 
@@ -1425,7 +1434,7 @@ fn contact_chunk(
     cx: &ContactInputs,
     c: usize,
     acc: &mut Vec<PairOut>,
-    far: &mut Vec<(u32, PairOut)>,
+    far: &mut FarShares,
     touching: &mut Vec<(u32, u32)>,
     wh: &mut [Vector],
     hist: &mut [Vector],
@@ -1499,7 +1508,9 @@ fn contact_chunk(
     let window = if window <= 4 * n_touch { window } else { 0 };
     let reach = s0 + len + window;
     acc.clear();
-    far.clear();
+    for bucket in far.iter_mut() {
+        bucket.clear();
+    }
     acc.resize(reach - s0, PairOut::default());
     // b. The touching pairs, LANES at a time, in list order.
     let mut batch = PairBatch::default();
@@ -1530,7 +1541,7 @@ fn contact_chunk(
                 other.force += share.force;
                 other.torque += share.torque;
             } else {
-                far.push((j as u32, share));
+                far[j / SPHERE_CHUNK].push((j as u32, share));
             }
         }
         if want_energy {
@@ -1541,8 +1552,7 @@ fn contact_chunk(
         // The worst overlap of the batch, as a fraction of the smaller radius (over all
         // lanes at once; a short group's spare lanes repeat its last pair), and the first
         // pair to reach it, when it is worse than the chunk's so far.
-        let q: [Real; LANES] =
-            std::array::from_fn(|l| res.delta[l] / batch.ri[l].min(batch.rj[l]));
+        let q: [Real; LANES] = std::array::from_fn(|l| res.delta[l] / batch.ri[l].min(batch.rj[l]));
         let q_max = q.iter().fold(Real::NEG_INFINITY, |a, &b| a.max(b));
         if q_max > st.worst.0 {
             if let Some(l) = q.iter().position(|&x| x == q_max) {
