@@ -1483,6 +1483,9 @@ fn contact_chunk(
         for p in a..b {
             let j = pj[p] as usize;
             prefetch(&kin[j]);
+            // The partner's centre some pairs ahead (its load, waited on, took a tenth of
+            // the z-1000 step).
+            prefetch(&geo[pj[(p + 16).min(end - 1)] as usize]);
             let gj = &geo[j];
             let d = gj.x - gi.x;
             let rs = gi.r + gj.r;
