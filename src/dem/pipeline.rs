@@ -153,7 +153,7 @@ pub struct Pipeline {
     /// spheres first, then the spheres above it that its pairs reach (see [`Pipeline::forces`]).
     shares: Vec<Vec<PairOut>>,
     /// Per chunk of spheres, the shares of spheres beyond its halo: `(sphere, share)` in
-    /// evaluation order, by the chunk of the sphere.
+    /// evaluation order, by the block of spheres theirs is in (see [`Pipeline::far_blocks`]).
     far: Vec<FarShares>,
     /// Per range of the sweep, the touching pairs `(pair, sphere in chunk)` of its chunk
     /// at hand.
@@ -181,6 +181,12 @@ pub struct Pipeline {
     /// one thread and 110 s on two, while `spheres-20k` runs 1.95 times faster on two. The
     /// results are the same bits either way.
     pub serial_below: usize,
+    /// Most blocks a chunk's far shares are kept in, by the spheres they are for (default
+    /// [`FAR_BLOCKS`]): one block per chunk of spheres up to this many chunks, so that a body
+    /// looks only at its own chunks' shares; wider blocks beyond, so that the lists of all
+    /// chunks grow as the number of chunks and not as its square. The results are the same
+    /// bits for any value.
+    pub far_blocks: usize,
 }
 
 impl Pipeline {
@@ -210,6 +216,7 @@ impl Pipeline {
             stats: EngineStats::default(),
             profile: false,
             serial_below: SERIAL_BELOW,
+            far_blocks: FAR_BLOCKS,
         }
     }
 
@@ -442,9 +449,12 @@ impl Pipeline {
         let nb = world.bodies.len();
         let n_chunks = n.div_ceil(SPHERE_CHUNK);
         self.shares.resize_with(n_chunks, Vec::new);
+        // Far shares are kept by the block of spheres they are for: a chunk each, or wider
+        // blocks in a world of more than `far_blocks` chunks (the lists stay linear in size).
+        let far_width = n_chunks.div_ceil(self.far_blocks.max(1)) * SPHERE_CHUNK;
         self.far.resize_with(n_chunks, Vec::new);
         for f in &mut self.far {
-            f.resize_with(n_chunks, Vec::new);
+            f.resize_with(n.div_ceil(far_width).max(1), Vec::new);
         }
         if !kick || self.kin.len() != n {
             let w: &World = world;
@@ -543,6 +553,7 @@ impl Pipeline {
                 walls: &walls.walls,
                 mats: materials,
                 n,
+                far_width,
                 nw,
                 dt,
                 want_energy,
@@ -621,7 +632,7 @@ impl Pipeline {
                     .with_min_len(split)
                     .map_init(FarScratch::default, |scratch, (c, mut g)| {
                         // Its far shares from every chunk up to its own, in chunk order.
-                        let mine = scratch.gather(far.iter().take(c + 1), &g);
+                        let mine = scratch.gather(far.iter().take(c + 1), far_width, &g);
                         let sums = Sums {
                             shares,
                             base: 0,
@@ -1234,6 +1245,8 @@ struct ContactInputs<'a> {
     walls: &'a [Wall],
     mats: &'a MaterialSet,
     n: usize,
+    /// Spheres per block of the far lists.
+    far_width: usize,
     nw: usize,
     dt: Real,
     want_energy: bool,
@@ -1287,7 +1300,7 @@ fn sweep<'b>(
         wh,
         groups,
     } = work;
-    // The far shares for spheres of this range not yet summed, in the order they came.
+    // Where a group finished in the sweep gathers its far shares.
     let mut scratch = FarScratch::default();
     let mut finished = vec![false; hi - lo];
     // Per chunk, the lowest chunk of the range whose window reaches it.
@@ -1341,7 +1354,7 @@ fn sweep<'b>(
         finished[c - lo] = ready;
         if ready && !g.x.is_empty() {
             // The group's far shares: no chunk below the range reaches it.
-            let mine = scratch.gather(far.iter().take(c + 1 - lo), &g);
+            let mine = scratch.gather(far.iter().take(c + 1 - lo), cx.far_width, &g);
             let sums = Sums {
                 shares,
                 base: lo,
@@ -1371,9 +1384,14 @@ fn sweep<'b>(
     done
 }
 
-/// A chunk's far shares, by the chunk of their sphere: `(sphere, share)` in the order they
-/// were evaluated.
+/// A chunk's far shares, by the block of [`ContactInputs::far_width`] spheres their sphere
+/// is in: `(sphere, share)` in the order they were evaluated.
 type FarShares = Vec<Vec<(u32, PairOut)>>;
+
+/// Most blocks of a chunk's far shares: one per chunk up to this many chunks (so that a
+/// group reads only the shares of its own chunks), wider blocks beyond (so that the lists
+/// of all chunks grow as the chunks, not as their square).
+pub const FAR_BLOCKS: usize = 64;
 
 /// Scratch of [`FarScratch::gather`].
 #[derive(Default)]
@@ -1385,11 +1403,12 @@ struct FarScratch {
 
 impl FarScratch {
     /// The far shares for the spheres of group `g` from the chunks `lists` (in chunk
-    /// order), sorted by sphere and, for each sphere, in chunk order and then in the order
-    /// of evaluation (a counting sort over the group's spheres).
+    /// order, in blocks of `width` spheres), sorted by sphere and, for each sphere, in chunk
+    /// order and then in the order of evaluation (a counting sort over the group's spheres).
     fn gather<'s, 'l>(
         &'s mut self,
         lists: impl Iterator<Item = &'l FarShares>,
+        width: usize,
         g: &BodiesMut,
     ) -> &'s [(u32, PairOut)] {
         let (a, b) = (g.sphere0, g.sphere0 + g.px.len());
@@ -1400,7 +1419,7 @@ impl FarScratch {
         }
         let ours = |&&(j, _): &&(u32, PairOut)| (a..b).contains(&(j as usize));
         for list in lists {
-            for bucket in &list[a / SPHERE_CHUNK..=(b - 1) / SPHERE_CHUNK] {
+            for bucket in &list[a / width..=(b - 1) / width] {
                 self.gathered.extend(bucket.iter().filter(ours));
             }
         }
@@ -1450,6 +1469,7 @@ fn contact_chunk(
         walls,
         mats,
         n,
+        far_width,
         nw,
         dt,
         want_energy,
@@ -1544,7 +1564,7 @@ fn contact_chunk(
                 other.force += share.force;
                 other.torque += share.torque;
             } else {
-                far[j / SPHERE_CHUNK].push((j as u32, share));
+                far[j / far_width].push((j as u32, share));
             }
         }
         if want_energy {

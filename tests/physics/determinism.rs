@@ -18,8 +18,10 @@
 //! and the bodies are finished after all of them. Each step but the last of a `run` also
 //! does the next step's drift. The same sums in the same order must come out whichever
 //! way: the bed stepped by one `run` on 1, 2 and 3 threads, and one step per call (no drift
-//! ahead), must end bitwise the same.
+//! ahead), and with its far shares kept in wider blocks than one per chunk (as in a world of
+//! many chunks), must end bitwise the same.
 
+use granlab::dem::pipeline::FAR_BLOCKS;
 use granlab::dem::{
     pour, BodyTemplate, CylinderRegion, Pipeline, PourParams, Shape, Wall, WallShape, World,
     WorldParams,
@@ -145,8 +147,9 @@ fn same_seed_gives_bitwise_identical_states_on_any_number_of_threads() {
 /// 8,000 spheres laid in layers in a narrow cylinder, 2 % of a diameter apart with a
 /// random jitter, moving at random (up to 0.2 m/s a component) and falling, so that they
 /// collide with each other and the walls; stepped `steps` times on `threads` threads, by
-/// one `run` or (`one_by_one`) one step per call.
-fn layered_bed(threads: usize, steps: u64, one_by_one: bool) -> World {
+/// one `run` or (`one_by_one`) one step per call, the far shares in at most `far_blocks`
+/// blocks.
+fn layered_bed(threads: usize, steps: u64, one_by_one: bool, far_blocks: usize) -> World {
     let mut world = World::new(WorldParams::default());
     let grain = world
         .add_material(material("resin", 1.0e7, 0.5, 0.5))
@@ -188,6 +191,7 @@ fn layered_bed(threads: usize, steps: u64, one_by_one: bool) -> World {
     }
     let mut pipeline = Pipeline::new(threads);
     pipeline.serial_below = 0;
+    pipeline.far_blocks = far_blocks;
     if one_by_one {
         for _ in 0..steps {
             pipeline.step(&mut world).expect("no blow-up");
@@ -201,10 +205,14 @@ fn layered_bed(threads: usize, steps: u64, one_by_one: bool) -> World {
 #[test]
 fn a_bed_ordered_in_space_steps_to_the_same_bits_on_any_number_of_threads() {
     let steps = 1500;
-    let one = layered_bed(1, steps, false);
-    let two = layered_bed(2, steps, false);
-    let three = layered_bed(3, steps, false);
-    let stepped = layered_bed(2, steps, true);
+    let one = layered_bed(1, steps, false, FAR_BLOCKS);
+    let two = layered_bed(2, steps, false, FAR_BLOCKS);
+    let three = layered_bed(3, steps, false, FAR_BLOCKS);
+    let stepped = layered_bed(2, steps, true, FAR_BLOCKS);
+    // The 8 chunks' far shares in 3 blocks of 3 chunks (as in a world of more than
+    // FAR_BLOCKS chunks), on 1 thread (gathered in the sweep) and 2 (after it).
+    let wide_one = layered_bed(1, steps, false, 3);
+    let wide_two = layered_bed(2, steps, false, 3);
     println!(
         "layered bed: {} spheres, {} touching pairs, {} wall contacts after {steps} steps; \
          hashes {:016x} {:016x} {:016x} {:016x}",
@@ -232,7 +240,17 @@ fn a_bed_ordered_in_space_steps_to_the_same_bits_on_any_number_of_threads() {
         stepped.state_hash(),
         "one run vs one step per call"
     );
-    for w in [&two, &three, &stepped] {
+    assert_eq!(
+        one.state_hash(),
+        wide_one.state_hash(),
+        "wide far blocks, 1 thread"
+    );
+    assert_eq!(
+        one.state_hash(),
+        wide_two.state_hash(),
+        "wide far blocks, 2 threads"
+    );
+    for w in [&two, &three, &stepped, &wide_one, &wide_two] {
         assert!(one.bodies.position == w.bodies.position, "positions differ");
         assert!(
             one.bodies.velocity == w.bodies.velocity,
@@ -249,7 +267,7 @@ fn a_bed_ordered_in_space_steps_to_the_same_bits_on_any_number_of_threads() {
 /// (more than a chunk of the contact pass: one chunk lies wholly inside it) falling onto it: a body that spans chunks, and
 /// chunks in which no body ends.
 fn bed_with_a_big_block(threads: usize, steps: u64) -> World {
-    let mut world = layered_bed(threads, 0, false);
+    let mut world = layered_bed(threads, 0, false, FAR_BLOCKS);
     let grain = world.materials.find("resin").expect("the bed's material");
     let mut block = Vec::new();
     for i in 0..11 {
