@@ -58,6 +58,19 @@ fn add_container(world: &mut World, floor: MaterialId, side: MaterialId, radius:
     ));
 }
 
+/// The bodies of `a` and `b` are bitwise in the same state (the hash aside): positions,
+/// velocities, orientations and angular momenta.
+fn assert_same_bodies(a: &World, b: &World) {
+    let (a, b) = (&a.bodies, &b.bodies);
+    assert!(a.position == b.position, "positions differ");
+    assert!(a.velocity == b.velocity, "velocities differ");
+    assert!(a.orientation == b.orientation, "orientations differ");
+    assert!(
+        a.angular_momentum == b.angular_momentum,
+        "angular momenta differ"
+    );
+}
+
 /// The scene poured from `seed`, stepped `STEPS` times on `threads` threads, with the
 /// parallel passes split even though the world is small (`split`), or not.
 fn run(seed: u64, threads: usize, split: bool) -> World {
@@ -123,15 +136,7 @@ fn same_seed_gives_bitwise_identical_states_on_any_number_of_threads() {
         "2 threads, split vs on the calling thread"
     );
     for (a, b) in [(&one, &two), (&two, &again), (&two, &serial)] {
-        assert!(a.bodies.position == b.bodies.position, "positions differ");
-        assert!(
-            a.bodies.angular_momentum == b.bodies.angular_momentum,
-            "angular momenta differ"
-        );
-        assert!(
-            a.bodies.orientation == b.bodies.orientation,
-            "orientations differ"
-        );
+        assert_same_bodies(a, b);
     }
     assert_ne!(
         one.state_hash(),
@@ -251,15 +256,7 @@ fn a_bed_ordered_in_space_steps_to_the_same_bits_on_any_number_of_threads() {
         "wide far blocks, 2 threads"
     );
     for w in [&two, &three, &stepped, &wide_one, &wide_two] {
-        assert!(one.bodies.position == w.bodies.position, "positions differ");
-        assert!(
-            one.bodies.velocity == w.bodies.velocity,
-            "velocities differ"
-        );
-        assert!(
-            one.bodies.angular_momentum == w.bodies.angular_momentum,
-            "angular momenta differ"
-        );
+        assert_same_bodies(&one, w);
     }
 }
 
@@ -318,8 +315,5 @@ fn a_body_spanning_chunks_steps_to_the_same_bits_on_any_number_of_threads() {
         one.bodies.velocity[block].z
     );
     assert_eq!(one.state_hash(), two.state_hash(), "1 thread vs 2 threads");
-    assert!(
-        one.bodies.position == two.bodies.position,
-        "positions differ"
-    );
+    assert_same_bodies(&one, &two);
 }
