@@ -130,7 +130,7 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
         println!("LAMMPS data file written to {}", path.display());
     }
     let n = world.spheres.len();
-    let rebuilds0 = pipeline.stats.rebuilds;
+    let (rebuilds0, renewals0) = (pipeline.stats.rebuilds, pipeline.stats.near_renewals);
     pipeline.profile = args.profile;
     pipeline.stats.phases = Default::default();
     let cpu0 = cpu_times();
@@ -144,10 +144,11 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
         .and_then(|(a, b)| CpuShares::between(&a, &b));
     let rate = (n as f64 * args.steps as f64) / wall;
     println!(
-        "threads={} dt={:.3e} rebuilds={} kinetic_energy={:.4e}",
+        "threads={} dt={:.3e} rebuilds={} near_renewals={} kinetic_energy={:.4e}",
         pipeline.threads(),
         world.dt(),
         pipeline.stats.rebuilds - rebuilds0,
+        pipeline.stats.near_renewals - renewals0,
         world.kinetic_energy()
     );
     if args.profile {

@@ -13,6 +13,14 @@
 //!
 //! Spheres are also given a bit mask of the walls they are close to (within the skin), so
 //! that the wall loop touches only candidates.
+//!
+//! The contact pass does not test every listed pair each step: it keeps, per chunk of
+//! spheres, the [`NearLists`] of the pairs that were closer than `r_i + r_j + margin` when
+//! it last went through the whole list (the margin a tenth of the skin: in a settled bed
+//! of spheres, 2.8 of the 4.3 pairs listed per sphere), and tests only those while no
+//! sphere can have moved half the margin since (a bound summed from each step's largest
+//! sphere step). A pair left out cannot touch before then, so the pass finds the same
+//! touching pairs, in the same order, as a test of the whole list.
 
 use rayon::prelude::*;
 
@@ -64,6 +72,32 @@ pub struct ContactSet {
     pub touching: u64,
     /// Sphere-wall contacts at the last force evaluation.
     pub wall_touching: u64,
+    /// The pairs the contact pass tests.
+    pub(crate) near: NearLists,
+}
+
+/// The listed pairs that the contact pass tests each step (see the module doc): those
+/// that were closer than `r_i + r_j + margin` when the pass last tested the whole list.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct NearLists {
+    /// Whether they hold for the current list (cleared by a build or an invalidation).
+    pub valid: bool,
+    /// The margin they were taken with [m].
+    pub margin: Real,
+    /// A bound on how far any sphere has moved since they were taken [m].
+    pub drift: Real,
+    /// Per chunk of [`SPHERE_CHUNK`] spheres.
+    pub chunks: Vec<NearChunk>,
+}
+
+/// One chunk's [`NearLists`].
+#[derive(Clone, Debug, Default)]
+pub(crate) struct NearChunk {
+    /// Per sphere of the chunk, where its pairs start in `pairs` (one more entry, the end).
+    pub rows: Vec<u32>,
+    /// `(pair, partner)`: the pair's index in the chunk's piece of the list, and its
+    /// higher sphere.
+    pub pairs: Vec<(u32, u32)>,
 }
 
 /// Reusable buffers of a list build.
@@ -78,6 +112,7 @@ impl ContactSet {
     /// Forces a rebuild at the next step (after spheres or walls were added or moved by hand).
     pub fn invalidate(&mut self) {
         self.valid = false;
+        self.near.valid = false;
     }
 
     /// Number of listed pairs (touching or not).
@@ -245,6 +280,7 @@ impl ContactSet {
         self.ref_active = walls.walls.iter().map(|w| w.active).collect();
         self.skin = skin;
         self.valid = true;
+        self.near.valid = false;
         self.builds += 1;
     }
 }

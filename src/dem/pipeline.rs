@@ -10,8 +10,9 @@
 //! exact rotations about the principal axes in the order x(dt/2) y(dt/2) z(dt) y(dt/2)
 //! x(dt/2). Each sub-rotation conserves the world angular momentum exactly (up to
 //! round-off); the kinetic energy has a bounded error of order `(w dt)^2` with no drift,
-//! as for any symplectic scheme. Plain spheres (isotropic) need no orientation:
-//! `w = L / I`.
+//! as for any symplectic scheme. A body with equal principal moments has `w = L / I`, constant
+//! between kicks: a clump of them turns by `|w| dt` about `w`, exactly; a plain sphere's
+//! orientation places nothing and is not integrated.
 //!
 //! Parallel work is done over fixed-size chunks of spheres and bodies, and every sum is
 //! taken in a fixed order (within a chunk of spheres, the pairs in list order and then the
@@ -32,10 +33,11 @@ use super::contact::hertz_mindlin;
 use super::error::BlowUp;
 use super::kernel::{self, PairBatch, PairResult, LANES};
 use super::lanes::{self, Geo, Kin};
+use super::mass::BodyTemplate;
 use super::material::{MaterialId, MaterialSet};
-use super::neighbor::{split_by_sphere_chunks, NeighborScratch, SPHERE_CHUNK};
+use super::neighbor::{split_by_sphere_chunks, NearChunk, NeighborScratch, SPHERE_CHUNK};
 use super::wall::Wall;
-use super::world::{arm_of, BodySet, SphereSet, World};
+use super::world::{arm_of, BodySet, SphereSet, TemplateId, World};
 
 /// Most bodies in a chunk of the body passes (see [`body_chunk`]).
 const BODY_CHUNK: usize = 512;
@@ -101,6 +103,8 @@ struct BodyFlag {
     /// Largest squared distance of a sphere of the chunk from its place at the last
     /// neighbour-list build [m^2].
     max_disp2: Real,
+    /// Largest squared distance a sphere of the chunk moved in the drift [m^2].
+    max_step2: Real,
 }
 
 /// Counters of a run.
@@ -110,6 +114,9 @@ pub struct EngineStats {
     pub steps: u64,
     /// Neighbour-list builds by this pipeline.
     pub rebuilds: u64,
+    /// Contact passes that tested the whole neighbour list and took the near lists anew
+    /// (see [`super::neighbor`]); the others tested the near lists.
+    pub near_renewals: u64,
     /// Elastic energy stored in the contacts at the last energy check [J].
     pub elastic_energy: Real,
     /// Largest overlap / smaller radius at the last step [-].
@@ -170,6 +177,9 @@ pub struct Pipeline {
     /// Largest sphere displacement since the last list build, measured by the last drift
     /// (None: measure it again).
     max_displacement: Option<Real>,
+    /// Largest sphere step of the last drift (None: unknown, so the contact pass tests the
+    /// whole list again).
+    max_step: Option<Real>,
     /// Counters.
     pub stats: EngineStats,
     /// Time the parts of each step into [`EngineStats::phases`] (off by default; a
@@ -187,7 +197,16 @@ pub struct Pipeline {
     /// chunks grow as the number of chunks and not as its square. The results are the same
     /// bits for any value.
     pub far_blocks: usize,
+    /// Margin of the near lists, as a fraction of the skin (default [`NEAR_MARGIN`]; 0
+    /// tests the whole neighbour list every step): see [`super::neighbor`]. The results are
+    /// the same bits for any value.
+    pub near_margin: Real,
 }
+
+/// Default [`Pipeline::near_margin`]. On the settled spheres-20k bed the near lists hold
+/// 2.8 pairs per sphere against 4.3 listed, and a tenth of the skin lasts tens of steps
+/// even with its fastest rattler; a list taken anew costs about one test of the whole list.
+pub const NEAR_MARGIN: Real = 0.1;
 
 impl Pipeline {
     /// A pipeline running on `threads` threads (0: one per core).
@@ -213,10 +232,12 @@ impl Pipeline {
             kin_next: Vec::new(),
             pending_drift: None,
             max_displacement: None,
+            max_step: None,
             stats: EngineStats::default(),
             profile: false,
             serial_below: SERIAL_BELOW,
             far_blocks: FAR_BLOCKS,
+            near_margin: NEAR_MARGIN,
         }
     }
 
@@ -360,11 +381,13 @@ impl Pipeline {
             bodies,
             spheres,
             contacts,
+            templates,
             ..
         } = &mut *world;
         let (inputs, pieces) = body_views_of(
             bodies,
             spheres,
+            templates,
             &contacts.ref_position,
             &offsets,
             &mut self.geo,
@@ -386,6 +409,7 @@ impl Pipeline {
             .collect();
         let flags = DriftFlags::merge(flags.iter());
         self.max_displacement = track.then_some(flags.max_disp2.sqrt());
+        self.max_step = Some(flags.max_step2.sqrt());
         flags.check(world, dt)
     }
 
@@ -426,11 +450,8 @@ impl Pipeline {
         let skin = world.skin();
         let drift = drift && kick;
         // The drift measured the displacements; a force evaluation outside a step measures.
-        let moved = if kick {
-            self.max_displacement.take()
-        } else {
-            None
-        };
+        let (moved, stepped) = (self.max_displacement.take(), self.max_step.take());
+        let (moved, stepped) = if kick { (moved, stepped) } else { (None, None) };
         if world
             .contacts
             .needs_rebuild(&world.spheres, &world.walls, skin, moved)
@@ -448,6 +469,28 @@ impl Pipeline {
         let n = world.spheres.len();
         let nb = world.bodies.len();
         let n_chunks = n.div_ceil(SPHERE_CHUNK);
+        // The near lists hold while no sphere can have moved half their margin since they
+        // were taken (with a hundredth of it to spare for rounding); else this pass tests
+        // the whole list and takes them anew.
+        let margin = self.near_margin.max(0.0) * skin;
+        let near = &mut world.contacts.near;
+        let held = match stepped {
+            Some(d) if near.valid && near.margin == margin && near.chunks.len() == n_chunks => {
+                2.0 * (near.drift + d) < 0.99 * margin
+            }
+            _ => false,
+        };
+        let renew = if held {
+            near.drift += stepped.unwrap_or(0.0);
+            None
+        } else {
+            near.chunks.resize_with(n_chunks, Default::default);
+            near.valid = margin > 0.0;
+            near.margin = margin;
+            near.drift = 0.0;
+            self.stats.near_renewals += 1;
+            Some(margin)
+        };
         self.shares.resize_with(n_chunks, Vec::new);
         // Far shares are kept by the block of spheres they are for: a chunk each, or wider
         // blocks in a world of more than `far_blocks` chunks (the lists stay linear in size).
@@ -532,10 +575,12 @@ impl Pipeline {
                 contacts: cs,
                 walls,
                 materials,
+                templates,
                 ..
             } = &mut *world;
             let hist_pieces = split_by_sphere_chunks(&mut cs.history, &cs.start);
             let flag_pieces = split_by_sphere_chunks(&mut cs.touched, &cs.start);
+            let near_pieces = cs.near.chunks.iter_mut();
             let whist: &mut [Vector] = if nw == 0 {
                 &mut self.no_walls
             } else {
@@ -548,6 +593,7 @@ impl Pipeline {
                 kin: &self.kin,
                 start: &cs.start,
                 pj: &cs.pair_j,
+                renew,
                 top: &cs.chunk_top,
                 mask: &cs.wall_mask,
                 walls: &walls.walls,
@@ -561,6 +607,7 @@ impl Pipeline {
             let (inputs, group_views) = body_views_of(
                 bodies,
                 spheres,
+                templates,
                 &cs.ref_position,
                 &groups,
                 &mut self.geo_next,
@@ -570,10 +617,11 @@ impl Pipeline {
             );
             // Hand each range its chunks and its groups.
             let (mut sh, mut fa) = (&mut self.shares[..], &mut self.far[..]);
-            let (mut hp, mut fp, mut wp) = (
+            let (mut hp, mut fp, mut wp, mut np) = (
                 hist_pieces.into_iter(),
                 flag_pieces.into_iter(),
                 wh_pieces.into_iter(),
+                near_pieces,
             );
             let mut gv = group_views.into_iter();
             let mut work = Vec::with_capacity(ranges.len());
@@ -591,6 +639,7 @@ impl Pipeline {
                     hist: hp.by_ref().take(hi - lo).collect(),
                     flags: fp.by_ref().take(hi - lo).collect(),
                     wh: wp.by_ref().take(hi - lo).collect(),
+                    near: np.by_ref().take(hi - lo).collect(),
                     groups: gv.by_ref().take(hi - lo).collect(),
                 });
             }
@@ -655,6 +704,7 @@ impl Pipeline {
             let flags = DriftFlags::merge(body_flags.iter().map(|(_, f)| f));
             let track = world.contacts.ref_position.len() == n;
             self.max_displacement = track.then_some(flags.max_disp2.sqrt());
+            self.max_step = Some(flags.max_step2.sqrt());
             self.pending_drift = Some(flags);
         }
 
@@ -815,6 +865,10 @@ struct BodyInputs<'a> {
     radius: &'a [Real],
     inv_m: &'a [Real],
     material: &'a [MaterialId],
+    /// Each body's template, and per template the farthest of its spheres' centres from
+    /// the centre of mass [m].
+    template: &'a [TemplateId],
+    reach: Vec<Real>,
     /// Sphere positions at the last list build, and whether they are those of these spheres.
     reference: &'a [Vector],
     track: bool,
@@ -852,6 +906,7 @@ struct BodiesMut<'a> {
 fn body_views_of<'a>(
     b: &'a mut BodySet,
     s: &'a mut SphereSet,
+    templates: &[BodyTemplate],
     reference: &'a [Vector],
     offsets: &[usize],
     geo: &'a mut [Geo],
@@ -909,6 +964,16 @@ fn body_views_of<'a>(
         radius: &s.radius,
         inv_m: &s.inv_body_mass,
         material: &s.material,
+        template: &b.template,
+        reach: templates
+            .iter()
+            .map(|t| {
+                t.spheres
+                    .iter()
+                    .map(|p| p.centre.norm())
+                    .fold(0.0, Real::max)
+            })
+            .collect(),
         reference,
         track: reference.len() == ns,
         dt,
@@ -923,27 +988,44 @@ fn body_views_of<'a>(
 /// `m.t`; writes its spheres' positions, arms and records, and raises `flag`.
 #[inline(always)]
 fn kick_drift_body(inp: &BodyInputs, m: &mut BodiesMut, k: usize, flag: &mut BodyFlag) {
-    kick_move_body(inp, m, k);
+    let step = kick_move_body(inp, m, k);
+    flag.max_step2 = flag.max_step2.max(step * step);
     place_spheres(inp, m, k, flag);
 }
 
 /// The body part of [`kick_drift_body`]: the first half kick, the drift of the centre and
 /// the free rotation (a long chain of dependent operations, which the CPU overlaps with the
-/// next body's when nothing else lies between them: see [`finish_group`]).
+/// next body's when nothing else lies between them: see [`finish_group`]). Returns a bound
+/// on how far any of its spheres moves [m]: the centre's step plus `2 |q' - q| reach` (the
+/// chord of unit quaternions bounds the turn of every arm: `|R' a - R a| <= 2 |q' - q| |a|`,
+/// with the sign of `q'` nearer `q`).
 #[inline(always)]
-fn kick_move_body(inp: &BodyInputs, m: &mut BodiesMut, k: usize) {
+fn kick_move_body(inp: &BodyInputs, m: &mut BodiesMut, k: usize) -> Real {
     let i = m.body0 + k;
     let (dt, half) = (inp.dt, inp.half);
     m.v[k] += m.f[k] * (half * inp.inv_mass[i]);
-    m.x[k] += m.v[k] * dt;
+    let step = m.v[k] * dt;
+    m.x[k] += step;
     m.l[k] += m.t[k] * half;
+    let q = m.q[k];
     if inp.iso[i] {
-        m.w[k] = m.l[k] * inp.inv_inertia[i].x;
+        let w = m.l[k] * inp.inv_inertia[i].x;
+        m.w[k] = w;
+        if inp.count[i] == 1 {
+            // A plain sphere: its orientation places nothing, and is left as it is.
+            return step.norm();
+        }
+        // Equal moments: the angular velocity is constant in free flight, and the body
+        // turns by |w| dt about it, exactly.
+        m.q[k] = Rotation::new_normalize((Rotation::from_scaled_axis(w * dt) * q).into_inner());
     } else {
-        let (qn, wn) = rotate_free(&m.q[k], &m.l[k], &inp.inv_inertia[i], dt);
+        let (qn, wn) = rotate_free(&q, &m.l[k], &inp.inv_inertia[i], dt);
         m.q[k] = qn;
         m.w[k] = wn;
     }
+    let (a, b) = (m.q[k].coords - q.coords, m.q[k].coords + q.coords);
+    let chord = a.norm_squared().min(b.norm_squared()).sqrt();
+    step.norm() + 2.0 * chord * inp.reach[inp.template[i].0 as usize]
 }
 
 /// The sphere part of [`kick_drift_body`], after [`kick_move_body`]: places body `k`'s
@@ -1067,6 +1149,8 @@ fn kick_drift_plain(
     if inp.track {
         flag.max_disp2 = flag.max_disp2.max((px - inp.reference[g]).norm_squared());
     }
+    // Its step is the body's (to rounding, which the near lists' spare margin covers).
+    flag.max_step2 = flag.max_step2.max(step.norm_squared());
     m.v[k] = v;
     m.x[k] = x;
     m.l[k] = l;
@@ -1161,11 +1245,13 @@ fn finish_group(inp: &BodyInputs, m: &mut BodiesMut, sums: &Sums) -> BodyFlag {
         // side, then their spheres.
         let body0 = m.body0;
         let plain = |k: usize| inp.iso[body0 + k] && inp.count[body0 + k] == 1;
+        let mut max_step: Real = 0.0;
         for k in 0..m.x.len() {
             if !plain(k) {
-                kick_move_body(inp, m, k);
+                max_step = max_step.max(kick_move_body(inp, m, k));
             }
         }
+        flag.max_step2 = flag.max_step2.max(max_step * max_step);
         for k in 0..m.x.len() {
             if !plain(k) {
                 place_spheres(inp, m, k, &mut flag);
@@ -1181,6 +1267,7 @@ struct DriftFlags {
     non_finite: Option<(u32, &'static str)>,
     too_far: Option<(u32, Real)>,
     max_disp2: Real,
+    max_step2: Real,
 }
 
 impl DriftFlags {
@@ -1192,6 +1279,7 @@ impl DriftFlags {
             out.non_finite = out.non_finite.or(f.non_finite);
             out.too_far = out.too_far.or(f.too_far);
             out.max_disp2 = out.max_disp2.max(f.max_disp2);
+            out.max_step2 = out.max_step2.max(f.max_step2);
         }
         out
     }
@@ -1240,6 +1328,9 @@ struct ContactInputs<'a> {
     kin: &'a [Kin],
     start: &'a [u32],
     pj: &'a [u32],
+    /// Test the whole list and take the near lists anew with this margin [m], or (None)
+    /// test the near lists.
+    renew: Option<Real>,
     top: &'a [u32],
     mask: &'a [u64],
     walls: &'a [Wall],
@@ -1263,6 +1354,7 @@ struct RangeWork<'s, 'b> {
     hist: Vec<&'s mut [Vector]>,
     flags: Vec<&'s mut [bool]>,
     wh: Vec<&'s mut [Vector]>,
+    near: Vec<&'s mut NearChunk>,
     groups: Vec<BodiesMut<'b>>,
 }
 
@@ -1298,6 +1390,7 @@ fn sweep<'b>(
         hist,
         flags,
         wh,
+        near,
         groups,
     } = work;
     // Where a group finished in the sweep gathers its far shares.
@@ -1317,8 +1410,8 @@ fn sweep<'b>(
         flags: Vec::with_capacity(hi - lo),
         deferred: Vec::new(),
     };
-    let pieces = hist.into_iter().zip(flags).zip(wh).zip(groups);
-    for (c, (((h, fl), w), mut g)) in (lo..hi).zip(pieces) {
+    let pieces = hist.into_iter().zip(flags).zip(wh).zip(near).zip(groups);
+    for (c, ((((h, fl), w), nr), mut g)) in (lo..hi).zip(pieces) {
         if let (Some(hot), Some(slot)) = (spare.pop(), free.pop()) {
             let mut cold = std::mem::replace(&mut shares[c - lo], hot);
             cold.clear();
@@ -1333,6 +1426,7 @@ fn sweep<'b>(
             w,
             h,
             fl,
+            nr,
         );
         done.stats.push(st);
         // The last chunk the window reaches, and the last group with a sphere there.
@@ -1446,6 +1540,35 @@ impl FarScratch {
     }
 }
 
+/// The squared distance of two spheres' centres and the sum of their radii.
+#[inline(always)]
+fn separation(gi: &Geo, gj: &Geo) -> (Real, Real) {
+    ((gj.x - gi.x).norm_squared(), gi.r + gj.r)
+}
+
+/// Notes pair `q` of a chunk's piece of the list (lower sphere `k` of the chunk): when it
+/// touches, as the next of `touching`; when it has just come apart (rare, so the branch is
+/// predicted), it loses its flag and its history.
+#[inline(always)]
+fn note_pair(
+    touch: bool,
+    q: usize,
+    k: usize,
+    touching: &mut [(u32, u32)],
+    n_touch: &mut usize,
+    flags: &mut [bool],
+    hist: &mut [Vector],
+) {
+    touching[*n_touch] = (q as u32, k as u32);
+    *n_touch += touch as usize;
+    if touch != flags[q] {
+        flags[q] = touch;
+        if !touch {
+            hist[q] = Vector::zeros();
+        }
+    }
+}
+
 /// Chunk `c` of the contact pass: selects its touching pairs, evaluates them [`LANES`] at
 /// a time and sums their shares into `acc` (and `far`), then its wall contacts.
 #[allow(clippy::too_many_arguments)]
@@ -1458,12 +1581,14 @@ fn contact_chunk(
     wh: &mut [Vector],
     hist: &mut [Vector],
     flags: &mut [bool],
+    near: &mut NearChunk,
 ) -> ChunkStats {
     let ContactInputs {
         geo,
         kin,
         start,
         pj,
+        renew,
         top,
         mask,
         walls,
@@ -1482,41 +1607,63 @@ fn contact_chunk(
     let len = SPHERE_CHUNK.min(n - s0);
     let base = start[s0] as usize;
     let end = start[s0 + len] as usize;
-    // a. Select the touching pairs (list order), without a branch on the outcome
-    // (which pairs touch is unpredictable). A pair that has just come apart loses
-    // its history; that is rare, so that branch is predicted.
+    // a. Select the touching pairs (list order), without a branch on the outcome (which
+    // pairs touch is unpredictable), from the near lists or (taking them anew) from the
+    // whole list. Ask early for what b. and c. will read (the pass waits on memory more
+    // than on arithmetic): the springs a few pairs ahead, the sphere's wall springs, and
+    // below, each partner's kinematics and, some pairs ahead, its centre (its load,
+    // waited on, took a tenth of the z-1000 step).
     touching.resize(end - base, (0, 0));
     let mut n_touch = 0;
-    for k in 0..len {
-        let i = s0 + k;
-        let gi = &geo[i];
-        let (a, b) = (start[i] as usize, start[i + 1] as usize);
-        // Ask early for what b. and c. will read (the pass waits on memory more
-        // than on arithmetic): the springs a few pairs ahead, the sphere's wall
-        // springs, and below, each partner's kinematics.
-        if b > a {
-            prefetch(&hist[(a + 8).min(end - 1) - base]);
+    if let Some(margin) = renew {
+        near.rows.clear();
+        near.rows.push(0);
+        near.pairs.clear();
+        near.pairs.resize(end - base, (0, 0));
+        let mut n_near = 0;
+        for k in 0..len {
+            let i = s0 + k;
+            let gi = &geo[i];
+            let (a, b) = (start[i] as usize, start[i + 1] as usize);
+            if b > a {
+                prefetch(&hist[(a + 8).min(end - 1) - base]);
+            }
+            if nw > 0 && mask[i] != 0 {
+                prefetch(&wh[k * nw]);
+            }
+            for p in a..b {
+                let j = pj[p] as usize;
+                prefetch(&kin[j]);
+                prefetch(&geo[pj[(p + 16).min(end - 1)] as usize]);
+                let (d2, rs) = separation(gi, &geo[j]);
+                let reach = rs + margin;
+                near.pairs[n_near] = ((p - base) as u32, j as u32);
+                n_near += (d2 < reach * reach) as usize;
+                let touch = d2 < rs * rs;
+                note_pair(touch, p - base, k, touching, &mut n_touch, flags, hist);
+            }
+            near.rows.push(n_near as u32);
         }
-        if nw > 0 && mask[i] != 0 {
-            prefetch(&wh[k * nw]);
-        }
-        for p in a..b {
-            let j = pj[p] as usize;
-            prefetch(&kin[j]);
-            // The partner's centre some pairs ahead (its load, waited on, took a tenth of
-            // the z-1000 step).
-            prefetch(&geo[pj[(p + 16).min(end - 1)] as usize]);
-            let gj = &geo[j];
-            let d = gj.x - gi.x;
-            let rs = gi.r + gj.r;
-            let touch = d.norm_squared() < rs * rs;
-            touching[n_touch] = (p as u32, k as u32);
-            n_touch += touch as usize;
-            if touch != flags[p - base] {
-                flags[p - base] = touch;
-                if !touch {
-                    hist[p - base] = Vector::zeros();
-                }
+        near.pairs.truncate(n_near);
+    } else {
+        let (rows, pairs) = (&near.rows, &near.pairs);
+        let last = pairs.len().saturating_sub(1);
+        for k in 0..len {
+            let i = s0 + k;
+            let gi = &geo[i];
+            let (a, b) = (rows[k] as usize, rows[k + 1] as usize);
+            if b > a {
+                prefetch(&hist[pairs[(a + 8).min(last)].0 as usize]);
+            }
+            if nw > 0 && mask[i] != 0 {
+                prefetch(&wh[k * nw]);
+            }
+            for e in a..b {
+                let (q, j) = (pairs[e].0 as usize, pairs[e].1 as usize);
+                prefetch(&kin[j]);
+                prefetch(&geo[pairs[(e + 16).min(last)].1 as usize]);
+                let (d2, rs) = separation(gi, &geo[j]);
+                note_pair(d2 < rs * rs, q, k, touching, &mut n_touch, flags, hist);
             }
         }
     }
@@ -1541,20 +1688,20 @@ fn contact_chunk(
     for group in touching[..n_touch].chunks(LANES) {
         // A short last group repeats its last pair in the spare lanes.
         let picked: [lanes::Lane; LANES] = std::array::from_fn(|l| {
-            let (p, k) = group[l.min(group.len() - 1)];
-            ((s0 + k as usize) as u32, pj[p as usize], p - base as u32)
+            let (q, k) = group[l.min(group.len() - 1)];
+            ((s0 + k as usize) as u32, pj[base + q as usize], q)
         });
         lanes::fill(&mut batch, &picked, geo, kin, hist, mats);
         kernel::evaluate(&batch, dt, &mut res);
-        for (l, &(p, k)) in group.iter().enumerate() {
-            let (p, k) = (p as usize, k as usize);
+        for (l, &(q, k)) in group.iter().enumerate() {
+            let (q, k) = (q as usize, k as usize);
             let lane = |v: &[[Real; LANES]; 3]| Vector::new(v[0][l], v[1][l], v[2][l]);
             let force = lane(&res.force);
-            hist[p - base] = lane(&res.h);
+            hist[q] = lane(&res.h);
             let own = &mut acc[k];
             own.force += force;
             own.torque += lane(&res.torque_i);
-            let j = pj[p] as usize;
+            let j = pj[base + q] as usize;
             let share = PairOut {
                 force: -force,
                 torque: lane(&res.torque_j),
@@ -1579,8 +1726,7 @@ fn contact_chunk(
         let q_max = q.iter().fold(Real::NEG_INFINITY, |a, &b| a.max(b));
         if q_max > st.worst.0 {
             if let Some(l) = q.iter().position(|&x| x == q_max) {
-                let (p, k) = group[l.min(group.len() - 1)];
-                st.worst = (q_max, s0 as u32 + k, pj[p as usize]);
+                st.worst = (q_max, picked[l].0, picked[l].1);
             }
         }
     }

@@ -20,8 +20,14 @@
 //! way: the bed stepped by one `run` on 1, 2 and 3 threads, and one step per call (no drift
 //! ahead), and with its far shares kept in wider blocks than one per chunk (as in a world of
 //! many chunks), must end bitwise the same.
+//!
+//! The contact pass tests only the near lists (the listed pairs that were within a small
+//! margin when it last tested the whole list) while no sphere can have moved half that
+//! margin: the pour and the bed must step to the same bits with near lists and with the
+//! whole list tested every step (`Pipeline::near_margin` = 0), with near lists held over
+//! most steps.
 
-use granlab::dem::pipeline::FAR_BLOCKS;
+use granlab::dem::pipeline::{FAR_BLOCKS, NEAR_MARGIN};
 use granlab::dem::{
     pour, BodyTemplate, CylinderRegion, Pipeline, PourParams, Shape, Wall, WallShape, World,
     WorldParams,
@@ -74,6 +80,12 @@ fn assert_same_bodies(a: &World, b: &World) {
 /// The scene poured from `seed`, stepped `STEPS` times on `threads` threads, with the
 /// parallel passes split even though the world is small (`split`), or not.
 fn run(seed: u64, threads: usize, split: bool) -> World {
+    run_with(seed, threads, split, NEAR_MARGIN).0
+}
+
+/// [`run`] with the given near-list margin (a fraction of the skin); also returns how many
+/// contact passes took the near lists anew.
+fn run_with(seed: u64, threads: usize, split: bool, near_margin: Real) -> (World, u64) {
     let mut world = World::new(WorldParams::default());
     let grain = world
         .add_material(material("resin", 1.0e7, 0.5, 0.5))
@@ -98,9 +110,43 @@ fn run(seed: u64, threads: usize, split: bool) -> World {
     pour(&mut world, s, grain, &region, &p).expect("room for the spheres");
     let mut pipeline = Pipeline::new(threads);
     pipeline.serial_below = if split { 0 } else { usize::MAX };
+    pipeline.near_margin = near_margin;
     assert_eq!(pipeline.threads(), threads);
     pipeline.run(&mut world, STEPS).expect("no blow-up");
-    world
+    (world, pipeline.stats.near_renewals)
+}
+
+#[test]
+fn near_lists_change_no_bit() {
+    // The pour falls at 0.8 m/s: its near lists last a step or two.
+    let (near, renewals) = run_with(5, 2, true, NEAR_MARGIN);
+    let (whole, every) = run_with(5, 2, true, 0.0);
+    assert_eq!(every, STEPS + 1, "no margin: the whole list at every pass");
+    assert!(renewals < STEPS, "the pour's near lists never held");
+    assert_eq!(
+        near.state_hash(),
+        whole.state_hash(),
+        "the pour, near lists vs whole list"
+    );
+    assert_same_bodies(&near, &whole);
+    // The bed's gas moves at up to 0.2 m/s a component: its near lists last several steps.
+    let steps = 1500;
+    let (bed, bed_renewals) = layered_bed_with(2, steps, false, FAR_BLOCKS, NEAR_MARGIN);
+    let (whole_bed, _) = layered_bed_with(2, steps, false, FAR_BLOCKS, 0.0);
+    println!(
+        "near lists taken anew {renewals} times in {STEPS} steps of the pour, \
+         {bed_renewals} in {steps} of the bed"
+    );
+    assert!(
+        bed_renewals < steps / 3,
+        "the bed's near lists held over too few steps ({bed_renewals} renewals)"
+    );
+    assert_eq!(
+        bed.state_hash(),
+        whole_bed.state_hash(),
+        "the bed, near lists vs whole list"
+    );
+    assert_same_bodies(&bed, &whole_bed);
 }
 
 #[test]
@@ -155,6 +201,18 @@ fn same_seed_gives_bitwise_identical_states_on_any_number_of_threads() {
 /// one `run` or (`one_by_one`) one step per call, the far shares in at most `far_blocks`
 /// blocks.
 fn layered_bed(threads: usize, steps: u64, one_by_one: bool, far_blocks: usize) -> World {
+    layered_bed_with(threads, steps, one_by_one, far_blocks, NEAR_MARGIN).0
+}
+
+/// [`layered_bed`] with the given near-list margin (a fraction of the skin); also returns
+/// how many contact passes took the near lists anew.
+fn layered_bed_with(
+    threads: usize,
+    steps: u64,
+    one_by_one: bool,
+    far_blocks: usize,
+    near_margin: Real,
+) -> (World, u64) {
     let mut world = World::new(WorldParams::default());
     let grain = world
         .add_material(material("resin", 1.0e7, 0.5, 0.5))
@@ -197,6 +255,7 @@ fn layered_bed(threads: usize, steps: u64, one_by_one: bool, far_blocks: usize) 
     let mut pipeline = Pipeline::new(threads);
     pipeline.serial_below = 0;
     pipeline.far_blocks = far_blocks;
+    pipeline.near_margin = near_margin;
     if one_by_one {
         for _ in 0..steps {
             pipeline.step(&mut world).expect("no blow-up");
@@ -204,7 +263,7 @@ fn layered_bed(threads: usize, steps: u64, one_by_one: bool, far_blocks: usize) 
     } else {
         pipeline.run(&mut world, steps).expect("no blow-up");
     }
-    world
+    (world, pipeline.stats.near_renewals)
 }
 
 #[test]

@@ -17,11 +17,15 @@
 //! intermediate axis turns against `L` within a few `ln(1/eps) / lambda`.
 //!
 //! A clump without angular momentum keeps its orientation (up to round-off).
+//!
+//! A clump whose principal moments are equal (a jack: a sphere with six more on its axes)
+//! spins at constant `w`: after a time `t` it has turned by `|w| t` about `w`, and its
+//! spheres with it.
 
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64;
 
-use granlab::dem::{BodyState, BodyTemplate, Pipeline, Shape, World};
+use granlab::dem::{BodyState, BodyTemplate, Pipeline, Shape, SphereSpec, World};
 use granlab::math::{Real, Rotation, Vector};
 
 use super::support::{free_params, material};
@@ -263,4 +267,66 @@ fn a_body_at_rest_stays_at_rest() {
     let turned = world.bodies.orientation[0].angle_to(&q0);
     assert!(turned < 1e-12, "a body at rest turned by {turned:e} rad");
     assert_eq!(world.bodies.angular_velocity[0], Vector::zeros());
+}
+
+#[test]
+fn a_clump_with_equal_moments_spins_about_its_angular_velocity() {
+    let r = 0.5e-3;
+    let mut spheres = vec![SphereSpec {
+        centre: Vector::zeros(),
+        radius: r,
+    }];
+    for axis in 0..3 {
+        for sign in [-1.0, 1.0] {
+            let mut c = Vector::zeros();
+            c[axis] = sign * 2.0 * r;
+            spheres.push(SphereSpec {
+                centre: c,
+                radius: r,
+            });
+        }
+    }
+    let jack = Shape::custom("jack", spheres).expect("a valid jack");
+    let mut world = World::new(free_params(0.0));
+    let m = world
+        .add_material(material("grain", 1.0e7, 0.5, 0.5))
+        .expect("valid material");
+    let t = world.add_template(BodyTemplate::new(&jack, super::support::DENSITY));
+    let moments = world.templates[t.0 as usize].principal_inertia;
+    assert!(
+        (moments.x - moments.z).abs() < 1e-12 * moments.x,
+        "equal moments: {moments:?}"
+    );
+    let w = Vector::new(30.0, -20.0, 60.0);
+    let q0 = Rotation::from_euler_angles(0.2, 0.4, -0.3);
+    world.add_body(
+        t,
+        m,
+        BodyState {
+            position: Vector::zeros(),
+            orientation: q0,
+            velocity: Vector::zeros(),
+            angular_velocity: w,
+        },
+    );
+    let arm0 = world.spheres.position[1];
+    let steps = 20_000;
+    Pipeline::new(1).run(&mut world, steps).expect("no blow-up");
+    let time = steps as Real * world.dt();
+    let turn = Rotation::from_scaled_axis(w * time);
+    let expected = turn * q0;
+    let off = world.bodies.orientation[0].angle_to(&expected);
+    assert!(
+        off < 1e-9 * w.norm() * time,
+        "turned {:.6} rad, {off:e} rad away from the expected {:.6} rad about w",
+        world.bodies.orientation[0].angle_to(&q0),
+        w.norm() * time
+    );
+    let arm = world.spheres.position[1] - world.bodies.position[0];
+    assert!(
+        (arm - turn * arm0).norm() < 1e-9 * arm0.norm(),
+        "sphere 1 at {arm:?}, expected {:?}",
+        turn * arm0
+    );
+    assert!((world.bodies.angular_velocity[0] - w).norm() < 1e-12 * w.norm());
 }
