@@ -162,8 +162,9 @@ pub struct Pipeline {
     /// Per chunk of spheres, the shares of spheres beyond its halo: `(sphere, share)` in
     /// evaluation order, by the block of spheres theirs is in (see [`Pipeline::far_blocks`]).
     far: Vec<FarShares>,
-    /// Per range of the sweep, the touching pairs `(pair, sphere in chunk)` of its chunk
-    /// at hand.
+    /// Per range of the sweep, the touching pairs of its chunk at hand: `(pair, sphere)`,
+    /// the pair's index in the chunk's piece of the list and its lower sphere's in the
+    /// chunk.
     touching: Vec<Vec<(u32, u32)>>,
     /// The spheres' records the next contact pass reads.
     geo: Vec<Geo>,
@@ -1036,12 +1037,19 @@ fn place_spheres(inp: &BodyInputs, m: &mut BodiesMut, k: usize, flag: &mut BodyF
     let i = m.body0 + k;
     let s0 = inp.first[i] as usize - m.sphere0;
     let ns = inp.count[i] as usize;
+    // The drift that starts a call (no kick before it) also measures each sphere's step
+    // from where it stood: a body moved by hand since the last call (without
+    // `World::touch`) may have jumped further than its velocity says.
+    let measure = !inp.moves.kick;
     if inp.iso[i] && ns == 1 {
         // A plain sphere: its arm is the (zero) local offset, set once.
         let g = m.sphere0 + s0;
         let px = m.x[k] + m.pa[s0];
         if inp.track {
             flag.max_disp2 = flag.max_disp2.max((px - inp.reference[g]).norm_squared());
+        }
+        if measure {
+            flag.max_step2 = flag.max_step2.max((px - m.px[s0]).norm_squared());
         }
         m.px[s0] = px;
         m.pg[s0] = Geo {
@@ -1056,13 +1064,16 @@ fn place_spheres(inp: &BodyInputs, m: &mut BodiesMut, k: usize, flag: &mut BodyF
         let (x, v, w) = (m.x[k], m.v[k], m.w[k]);
         // The largest displacement in a register: through `flag`, each sphere's maximum
         // waited on the store of the one before.
-        let mut max_disp2 = flag.max_disp2;
+        let (mut max_disp2, mut max_step2) = (flag.max_disp2, flag.max_step2);
         for t in s0..s0 + ns {
             let g = m.sphere0 + t;
             let arm = rot * inp.local[g];
             let px = x + arm;
             if inp.track {
                 max_disp2 = max_disp2.max((px - inp.reference[g]).norm_squared());
+            }
+            if measure {
+                max_step2 = max_step2.max((px - m.px[t]).norm_squared());
             }
             m.pa[t] = arm;
             m.px[t] = px;
@@ -1073,6 +1084,7 @@ fn place_spheres(inp: &BodyInputs, m: &mut BodiesMut, k: usize, flag: &mut BodyF
             m.pk[t].set(v + w.cross(&arm), w, inp.inv_m[g], inp.material[g]);
         }
         flag.max_disp2 = max_disp2;
+        flag.max_step2 = max_step2;
     }
     raise(
         flag,

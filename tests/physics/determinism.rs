@@ -25,7 +25,8 @@
 //! margin when it last tested the whole list) while no sphere can have moved half that
 //! margin: the pour and the bed must step to the same bits with near lists and with the
 //! whole list tested every step (`Pipeline::near_margin` = 0), with near lists held over
-//! most steps.
+//! most steps. A sphere moved by hand between two runs (its position written, without
+//! `World::touch`) onto a neighbour that its near list left out must still be pushed back.
 
 use granlab::dem::pipeline::{FAR_BLOCKS, NEAR_MARGIN};
 use granlab::dem::{
@@ -193,6 +194,42 @@ fn same_seed_gives_bitwise_identical_states_on_any_number_of_threads() {
         one.bodies.position != other.bodies.position,
         "a different seed gave the same positions"
     );
+}
+
+/// Two spheres at rest without gravity, a twentieth of a diameter apart (listed, but
+/// beyond the near lists' margin), stepped on near lists; then one is moved by hand onto
+/// the other (its position written, without `World::touch`) and the world stepped again,
+/// with the given near-list margin.
+fn moved_by_hand(near_margin: Real) -> World {
+    let mut world = World::new(WorldParams {
+        gravity: Vector::zeros(),
+        ..WorldParams::default()
+    });
+    let grain = world
+        .add_material(material("resin", 1.0e7, 0.5, 0.5))
+        .expect("valid material");
+    let t = world.add_template(BodyTemplate::new(&Shape::sphere(D), 1170.0));
+    world.add_body(t, grain, BodyState::at(Vector::zeros()));
+    world.add_body(t, grain, BodyState::at(vector(1.05 * D, 0.0, 0.0)));
+    let mut pipeline = Pipeline::new(1);
+    pipeline.near_margin = near_margin;
+    pipeline.run(&mut world, 20).expect("no blow-up");
+    assert_eq!(world.contacts.touching, 0);
+    world.bodies.position[1].x -= 0.06 * D;
+    pipeline.run(&mut world, 20).expect("no blow-up");
+    world
+}
+
+#[test]
+fn near_lists_see_a_body_moved_by_hand() {
+    let near = moved_by_hand(NEAR_MARGIN);
+    let whole = moved_by_hand(0.0);
+    assert!(
+        near.bodies.velocity[1].x > 0.0,
+        "the sphere moved onto the other was not pushed back: {:?}",
+        near.bodies.velocity[1]
+    );
+    assert_same_bodies(&near, &whole);
 }
 
 /// 8,000 spheres laid in layers in a narrow cylinder, 2 % of a diameter apart with a
