@@ -103,7 +103,8 @@ struct BodyFlag {
     /// Largest squared distance of a sphere of the chunk from its place at the last
     /// neighbour-list build [m^2].
     max_disp2: Real,
-    /// Largest squared distance a sphere of the chunk moved in the drift [m^2].
+    /// A bound on the squared distance any sphere of the chunk moved in the drift (its
+    /// body's bound: see [`kick_move_body`]) [m^2].
     max_step2: Real,
 }
 
@@ -475,22 +476,24 @@ impl Pipeline {
         // the whole list and takes them anew.
         let margin = self.near_margin.max(0.0) * skin;
         let near = &mut world.contacts.near;
-        let held = match stepped {
-            Some(d) if near.valid && near.margin == margin && near.chunks.len() == n_chunks => {
-                2.0 * (near.drift + d) < 0.99 * margin
+        let renew = match stepped {
+            Some(d)
+                if near.valid
+                    && near.margin == margin
+                    && near.chunks.len() == n_chunks
+                    && 2.0 * (near.drift + d) < 0.99 * margin =>
+            {
+                near.drift += d;
+                None
             }
-            _ => false,
-        };
-        let renew = if held {
-            near.drift += stepped.unwrap_or(0.0);
-            None
-        } else {
-            near.chunks.resize_with(n_chunks, Default::default);
-            near.valid = margin > 0.0;
-            near.margin = margin;
-            near.drift = 0.0;
-            self.stats.near_renewals += 1;
-            Some(margin)
+            _ => {
+                near.chunks.resize_with(n_chunks, Default::default);
+                near.valid = margin > 0.0;
+                near.margin = margin;
+                near.drift = 0.0;
+                self.stats.near_renewals += 1;
+                Some(margin)
+            }
         };
         self.shares.resize_with(n_chunks, Vec::new);
         // Far shares are kept by the block of spheres they are for: a chunk each, or wider
