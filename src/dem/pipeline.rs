@@ -25,6 +25,9 @@
 //! the energy balance, or that has tethers to pull, ends at its kick as [`Pipeline::step`]
 //! always does, so that the state between calls is always a whole step's.
 
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Mutex, OnceLock, PoisonError, RwLock};
+
 use rayon::prelude::*;
 
 use crate::math::{Real, Rotation, Vector};
@@ -134,9 +137,11 @@ pub struct PhaseTimes {
     pub kick_drift: std::time::Duration,
     /// Neighbour-list rebuilds.
     pub rebuild: std::time::Duration,
-    /// Selection and evaluation of sphere pairs, then wall contacts, over spheres.
+    /// The contact pass: selection and evaluation of sphere pairs, then wall contacts, over
+    /// chunks of spheres, with the bodies it finishes as it goes (sums per body, gravity,
+    /// the second half kick and the next drift): all of them in a world of spheres.
     pub contacts: std::time::Duration,
-    /// Sums per body, gravity and the second half kick, over bodies.
+    /// Bodies finished after the contact pass (those of a world without spheres).
     pub bodies: std::time::Duration,
 }
 
@@ -163,7 +168,7 @@ pub struct Pipeline {
     /// Per chunk of spheres, the shares of spheres beyond its halo: `(sphere, share)` in
     /// evaluation order, by the block of spheres theirs is in (see [`Pipeline::far_blocks`]).
     far: Vec<FarShares>,
-    /// Per range of the sweep, the touching pairs of its chunk at hand: `(pair, sphere)`,
+    /// Per thread of the contact pass, the touching pairs of its chunk at hand: `(pair, sphere)`,
     /// the pair's index in the chunk's piece of the list and its lower sphere's in the
     /// chunk.
     touching: Vec<Vec<(u32, u32)>>,
@@ -419,24 +424,25 @@ impl Pipeline {
     /// `drift` too, the first half kick and drift of the next step (whose blow-up flags wait
     /// in [`Pipeline::pending_drift`] for that step to report them).
     ///
-    /// The spheres' chunks are swept in ranges: all chunks in one on a single thread, else
-    /// one chunk per range, shared out among the threads as they go. For each chunk a sweep
-    /// evaluates the listed pairs whose lower sphere is
-    /// in the chunk, then the chunk's wall contacts. It selects the touching pairs first and
+    /// On a single thread one sweep takes the spheres' chunks in order; on several, each
+    /// thread takes the next chunk from a shared counter ([`work_in_order`]). For each chunk
+    /// the pass evaluates the listed pairs whose lower sphere is in the chunk, then the
+    /// chunk's wall contacts. It selects the touching pairs first and
     /// evaluates them [`LANES`] at a time ([`kernel`]). Each chunk sums the forces and
     /// torques of its pairs densely over its own spheres and the window of higher spheres
     /// its pairs reach (at most [`HALO`]: the neighbours of a packing ordered in space; none
     /// when the window would be far larger than the chunk's contacts); a share for a sphere
     /// beyond goes to the chunk's far list. A pair only gives shares to spheres at or above
-    /// its chunk, so once a chunk is done, so are the sums of the bodies that end in it,
-    /// unless a chunk of a lower range reaches them (known from the list: with one chunk
-    /// per range, nearly all). The sweep then, while their data are still in cache, adds up each
-    /// sphere's sums (own chunk, lower chunks whose windows reach it, far shares, in that
-    /// order), sums each body's spheres, adds gravity, kicks and drifts; and hands the
-    /// window of a chunk whose bodies are all done on to the next chunk, still in cache.
-    /// The bodies a range had to leave are finished after all ranges, in the same way.
+    /// its chunk, so the sums of the bodies that end in a chunk are complete once it and the
+    /// lower chunks reaching them (known from the list: in a packing ordered in space, the
+    /// chunk below) are done. Then, while their data are still in cache, the pass adds up
+    /// each sphere's sums (own chunk, lower chunks whose windows reach it, far shares, in
+    /// that order), sums each body's spheres, adds gravity, kicks and drifts: the sweep
+    /// right after each chunk (handing the window of a chunk whose bodies are all done on to
+    /// the next chunk, still in cache), and on several threads the thread that completes the
+    /// last chunk a group needs (the other is then at work on the next chunk).
     /// Every sum is taken in the same order whichever thread does it, and the drift writes
-    /// the records of the next step into a second buffer, so no range waits for another.
+    /// the records of the next step into a second buffer, so no chunk waits for a drift.
     /// Compared with the separate passes over bodies this replaced (sums and kick, then the
     /// next step's drift), the 4 MiB cache that cachegrind simulates misses 42 % fewer lines
     /// on spheres-20k on one thread (18 % on two), and the step takes 8-9 % fewer
@@ -524,18 +530,17 @@ impl Pipeline {
 
         // The lowest chunk whose pairs reach each chunk (from the list alone).
         let lowest = lowest_reaching(&world.contacts.chunk_top, n_chunks);
-        // The ranges of chunks: all of them in one on a single thread; else each chunk is
-        // a range of its own, for the threads to share out as they go, and the bodies that
-        // a lower chunk reaches wait for all ranges. (Cutting the chunks into one range per
-        // thread, so that each thread finishes the bodies of its range as it goes, was 9 %
-        // faster on spheres-20k on a quiet host but 5-16 % slower on one that took the
-        // virtual CPUs away at times: a thread held up held up the whole step.)
-        let ranges = if split == usize::MAX || threads == 1 {
-            vec![(0, n_chunks)]
-        } else {
-            (0..n_chunks).map(|c| (c, c + 1)).collect()
-        };
-        self.touching.resize_with(ranges.len(), Vec::new);
+        // On a single thread one sweep takes every chunk in order, and finishes each group
+        // of bodies as soon as the chunks giving its spheres shares are done. On several,
+        // the threads take the chunks in order from a shared counter, and the thread that
+        // completes the last chunk a group needs finishes that group (see [`work_in_order`]).
+        // (Cutting the chunks into one range per thread was 9 % faster on spheres-20k on a
+        // quiet host but 5-16 % slower on one that took the virtual CPUs away at times: a
+        // thread held up held up the whole step. One range per chunk, with the groups that
+        // a lower chunk reaches, nearly all, finished after all chunks, lost the cache.)
+        let in_order = !(split == usize::MAX || threads == 1) && n_chunks > 0;
+        self.touching
+            .resize_with(if in_order { threads } else { 1 }, Vec::new);
         // The bodies in groups: group c holds the bodies whose last sphere is in chunk c
         // (one group for a world without spheres).
         let n_groups = n_chunks.max(1);
@@ -619,83 +624,81 @@ impl Pipeline {
                 (dt, limit),
                 moves,
             );
-            // Hand each range its chunks and its groups.
-            let (mut sh, mut fa) = (&mut self.shares[..], &mut self.far[..]);
-            let (mut hp, mut fp, mut wp, mut np) = (
-                hist_pieces.into_iter(),
-                flag_pieces.into_iter(),
-                wh_pieces.into_iter(),
-                near_pieces,
-            );
-            let mut gv = group_views.into_iter();
-            let mut work = Vec::with_capacity(ranges.len());
-            for (&(lo, hi), touching) in ranges.iter().zip(self.touching.iter_mut()) {
-                let (s, rest) = sh.split_at_mut(hi - lo);
-                sh = rest;
-                let (f, rest) = fa.split_at_mut(hi - lo);
-                fa = rest;
-                work.push(RangeWork {
-                    lo,
-                    hi,
-                    shares: s,
-                    far: f,
-                    touching,
-                    hist: hp.by_ref().take(hi - lo).collect(),
-                    flags: fp.by_ref().take(hi - lo).collect(),
-                    wh: wp.by_ref().take(hi - lo).collect(),
-                    near: np.by_ref().take(hi - lo).collect(),
-                    groups: gv.by_ref().take(hi - lo).collect(),
-                });
-            }
-            // The group no range holds (a world without spheres: there are no chunks, and
-            // one group) is finished afterwards.
-            let rest: Vec<(usize, BodiesMut)> = gv.enumerate().collect();
             let plan = SweepPlan {
                 lowest: &lowest,
                 group_first: &group_first,
             };
-            let done: Vec<RangeDone> = work
-                .into_par_iter()
-                .map(|w| sweep(&cx, &inputs, &plan, w))
-                .collect();
             let mut chunk_stats = Vec::with_capacity(n_chunks);
             let mut body_flags: Vec<(usize, BodyFlag)> = Vec::new();
-            let mut deferred = rest;
-            for d in done {
-                chunk_stats.extend(d.stats);
-                body_flags.extend(d.flags);
-                deferred.extend(d.deferred);
+            let mut bodiless: Vec<(usize, BodiesMut)> = Vec::new();
+            if in_order {
+                let state = InOrder::new(
+                    &plan,
+                    self.shares.iter_mut().zip(self.far.iter_mut()),
+                    hist_pieces.into_iter().zip(flag_pieces).zip(wh_pieces),
+                    near_pieces,
+                    group_views,
+                );
+                let out: Vec<InOrderDone> = self
+                    .touching
+                    .par_iter_mut()
+                    .with_max_len(1)
+                    .map(|t| work_in_order(&cx, &inputs, &plan, &state, t))
+                    .collect();
+                // The buffers back, one per chunk, whichever chunk each served.
+                let mut bufs = Vec::new();
+                for (flags, held) in out {
+                    body_flags.extend(flags);
+                    bufs.extend(held);
+                }
+                for (c, done) in state.done.into_iter().enumerate() {
+                    let done = done.into_inner().expect("every chunk is taken");
+                    bufs.push(
+                        done.shares
+                            .into_inner()
+                            .unwrap_or_else(PoisonError::into_inner),
+                    );
+                    self.far[c] = done.far;
+                    chunk_stats.push(done.stats);
+                }
+                bufs.retain(|b| b.capacity() > 0);
+                for s in self.shares.iter_mut() {
+                    *s = bufs.pop().unwrap_or_default();
+                }
+            } else {
+                // One sweep takes all chunks; the group no chunk holds (a world without
+                // spheres: there are no chunks, and one group) is finished afterwards.
+                let mut groups = group_views;
+                bodiless.extend(groups.drain(n_chunks..).enumerate());
+                let (stats, flags) = sweep(
+                    &cx,
+                    &inputs,
+                    &plan,
+                    SweepWork {
+                        shares: &mut self.shares[..],
+                        far: &mut self.far[..],
+                        touching: &mut self.touching[0],
+                        hist: hist_pieces,
+                        flags: flag_pieces,
+                        wh: wh_pieces,
+                        near: near_pieces.collect(),
+                        groups,
+                    },
+                );
+                chunk_stats = stats;
+                body_flags = flags;
             }
             tock(t_contacts, &mut self.stats.phases.contacts);
             let t_bodies = tick(self.profile);
-            if !deferred.is_empty() {
-                // The lowest chunk whose window reaches each chunk (the windows of chunks no
-                // waiting group needs were handed on, empty).
-                let shares = &self.shares;
-                let reached: Vec<usize> = (0..n_chunks)
-                    .map(|c| {
-                        (lowest[c]..c)
-                            .find(|&d| d * SPHERE_CHUNK + shares[d].len() > c * SPHERE_CHUNK)
-                            .unwrap_or(c)
-                    })
-                    .collect();
-                let far = &self.far;
-                let finished: Vec<(usize, BodyFlag)> = deferred
-                    .into_par_iter()
-                    .with_min_len(split)
-                    .map_init(FarScratch::default, |scratch, (c, mut g)| {
-                        // Its far shares from every chunk up to its own, in chunk order.
-                        let mine = scratch.gather(far.iter().take(c + 1), far_width, &g);
-                        let sums = Sums {
-                            shares,
-                            base: 0,
-                            lowest: &reached,
-                            far: mine,
-                        };
-                        (c, finish_group(&inputs, &mut g, &sums))
-                    })
-                    .collect();
-                body_flags.extend(finished);
+            for (c, mut g) in bodiless {
+                // Nothing to sum: gravity and damping only.
+                let sums = Sums {
+                    shares: &[],
+                    base: 0,
+                    lowest: &[],
+                    far: &[],
+                };
+                body_flags.push((c, finish_group(&inputs, &mut g, &sums)));
             }
             tock(t_bodies, &mut self.stats.phases.bodies);
             (chunk_stats, body_flags)
@@ -1183,7 +1186,7 @@ fn kick_drift_plain(
 /// lowest chunk whose window reaches each chunk (from `base` on too), and the far shares sorted by sphere (stably: for each
 /// sphere in chunk order, then in the order of evaluation); they may hold other spheres'.
 struct Sums<'a> {
-    shares: &'a [Vec<PairOut>],
+    shares: &'a [&'a [PairOut]],
     base: usize,
     lowest: &'a [usize],
     far: &'a [(u32, PairOut)],
@@ -1358,11 +1361,9 @@ struct ContactInputs<'a> {
     want_energy: bool,
 }
 
-/// One range of chunks of the sweep: `lo..hi`, each chunk's buffers and pieces of the
-/// pairs' and walls' history, and the groups of bodies `lo..hi`.
-struct RangeWork<'s, 'b> {
-    lo: usize,
-    hi: usize,
+/// What the sweep on one thread takes: every chunk's buffers and pieces of the pairs' and
+/// walls' history, and every group of bodies.
+struct SweepWork<'s, 'b> {
     shares: &'s mut [Vec<PairOut>],
     far: &'s mut [FarShares],
     touching: &'s mut Vec<(u32, u32)>,
@@ -1373,32 +1374,22 @@ struct RangeWork<'s, 'b> {
     groups: Vec<BodiesMut<'b>>,
 }
 
-/// What a range's sweep leaves: its chunks' stats, the flags of the groups it finished,
-/// and the groups it had to leave (with their index).
-struct RangeDone<'b> {
-    stats: Vec<ChunkStats>,
-    flags: Vec<(usize, BodyFlag)>,
-    deferred: Vec<(usize, BodiesMut<'b>)>,
-}
-
 /// Per chunk, the lowest chunk reaching it; per group, the chunk of its first sphere.
 struct SweepPlan<'a> {
     lowest: &'a [usize],
     group_first: &'a [usize],
 }
 
-/// One range's sweep (see [`Pipeline::forces`]): each chunk's contacts, then the group of
-/// bodies ending in it, when every chunk that gives its spheres shares is of this range
-/// (and so done).
-fn sweep<'b>(
+/// The sweep on one thread (see [`Pipeline::forces`]): each chunk's contacts in order, then
+/// the group of bodies ending in it (every chunk giving its spheres shares is done). Returns
+/// the chunks' stats and the groups' flags.
+fn sweep(
     cx: &ContactInputs,
     inp: &BodyInputs,
     plan: &SweepPlan,
-    work: RangeWork<'_, 'b>,
-) -> RangeDone<'b> {
-    let RangeWork {
-        lo,
-        hi,
+    work: SweepWork,
+) -> (Vec<ChunkStats>, Vec<(usize, BodyFlag)>) {
+    let SweepWork {
         shares,
         far,
         touching,
@@ -1408,11 +1399,11 @@ fn sweep<'b>(
         near,
         groups,
     } = work;
-    // Where a group finished in the sweep gathers its far shares.
+    let n_chunks = shares.len();
+    // Where a group gathers its far shares.
     let mut scratch = FarScratch::default();
-    let mut finished = vec![false; hi - lo];
-    // Per chunk, the lowest chunk of the range whose window reaches it.
-    let mut reached: Vec<usize> = (lo..hi).collect();
+    // Per chunk, the lowest chunk whose window reaches it.
+    let mut reached: Vec<usize> = (0..n_chunks).collect();
     // Windows no group still needs, recycled for the next chunks while they are in cache
     // (a window is zeroed and filled anew for each chunk): `spare` holds their buffers,
     // `free` their slots, which take the cold buffers in exchange, emptied (a group that
@@ -1420,32 +1411,19 @@ fn sweep<'b>(
     let (mut spare, mut free): (Vec<Vec<PairOut>>, Vec<usize>) = (Vec::new(), Vec::new());
     // Chunks whose windows are still in use, with the last group they reach.
     let mut in_use: std::collections::VecDeque<(usize, usize)> = Default::default();
-    let mut done = RangeDone {
-        stats: Vec::with_capacity(hi - lo),
-        flags: Vec::with_capacity(hi - lo),
-        deferred: Vec::new(),
-    };
+    let mut stats = Vec::with_capacity(n_chunks);
+    let mut done = Vec::with_capacity(n_chunks);
     let pieces = hist.into_iter().zip(flags).zip(wh).zip(near).zip(groups);
-    for (c, ((((h, fl), w), nr), mut g)) in (lo..hi).zip(pieces) {
+    for (c, ((((h, fl), w), nr), mut g)) in pieces.enumerate() {
         if let (Some(hot), Some(slot)) = (spare.pop(), free.pop()) {
-            let mut cold = std::mem::replace(&mut shares[c - lo], hot);
+            let mut cold = std::mem::replace(&mut shares[c], hot);
             cold.clear();
             shares[slot] = cold;
         }
-        let st = contact_chunk(
-            cx,
-            c,
-            &mut shares[c - lo],
-            &mut far[c - lo],
-            touching,
-            w,
-            h,
-            fl,
-            nr,
-        );
-        done.stats.push(st);
+        let st = contact_chunk(cx, c, &mut shares[c], &mut far[c], touching, w, h, fl, nr);
+        stats.push(st);
         // The last chunk the window reaches, and the last group with a sphere there.
-        let reach = (c * SPHERE_CHUNK + shares[c - lo].len()).saturating_sub(1) / SPHERE_CHUNK;
+        let reach = (c * SPHERE_CHUNK + shares[c].len()).saturating_sub(1) / SPHERE_CHUNK;
         let mut last = c;
         while last + 1 < plan.group_first.len() && plan.group_first[last + 1] <= reach {
             last += 1;
@@ -1453,36 +1431,30 @@ fn sweep<'b>(
         in_use.push_back((c, last));
         for r in reached
             .iter_mut()
-            .take((reach + 1).min(hi) - lo)
-            .skip(c + 1 - lo)
+            .take((reach + 1).min(n_chunks))
+            .skip(c + 1)
         {
             *r = (*r).min(c);
         }
-        let from = plan.group_first[c];
-        let ready = g.x.is_empty() || (from >= lo && (from..=c).all(|cc| plan.lowest[cc] >= lo));
-        finished[c - lo] = ready;
-        if ready && !g.x.is_empty() {
-            // The group's far shares: no chunk below the range reaches it.
-            let mine = scratch.gather(far.iter().take(c + 1 - lo), cx.far_width, &g);
+        if !g.x.is_empty() {
+            let mine = scratch.gather(far.iter().take(c + 1), cx.far_width, &g);
+            let views: Vec<&[PairOut]> = shares.iter().map(Vec::as_slice).collect();
             let sums = Sums {
-                shares,
-                base: lo,
+                shares: &views,
+                base: 0,
                 lowest: &reached,
                 far: mine,
             };
-            done.flags.push((c, finish_group(inp, &mut g, &sums)));
-        } else if !ready {
-            done.deferred.push((c, g));
+            done.push((c, finish_group(inp, &mut g, &sums)));
         }
+        // The windows whose last group is done.
         while let Some(&(d, last)) = in_use.front() {
             if last > c {
                 break;
             }
             in_use.pop_front();
-            if (d..=last).all(|e| finished[e - lo]) {
-                spare.push(std::mem::take(&mut shares[d - lo]));
-                free.push(d - lo);
-            }
+            spare.push(std::mem::take(&mut shares[d]));
+            free.push(d);
         }
     }
     // The recycled buffers back into free slots, for the next step.
@@ -1490,7 +1462,203 @@ fn sweep<'b>(
         shares[slot] = buf;
         shares[slot].clear();
     }
-    done
+    (stats, done)
+}
+
+/// A chunk of the in-order pass, as it waits to be taken: its buffers and its pieces of the
+/// pairs' and walls' history.
+struct ChunkWork<'s> {
+    shares: Vec<PairOut>,
+    far: FarShares,
+    hist: &'s mut [Vector],
+    flags: &'s mut [bool],
+    wh: &'s mut [Vector],
+    near: &'s mut NearChunk,
+}
+
+/// A chunk of the in-order pass done: its sums, read by the groups it reaches, and stats.
+struct ChunkDone {
+    /// Taken (left empty) for another chunk once every group reading it is done.
+    shares: RwLock<Vec<PairOut>>,
+    far: FarShares,
+    stats: ChunkStats,
+}
+
+/// What the threads of the in-order pass share (see [`work_in_order`]).
+struct InOrder<'s, 'b> {
+    /// The next chunk to take.
+    next: AtomicUsize,
+    chunks: Vec<Mutex<Option<ChunkWork<'s>>>>,
+    done: Vec<OnceLock<ChunkDone>>,
+    groups: Vec<Mutex<Option<BodiesMut<'b>>>>,
+    /// Per group, the lowest chunk giving its spheres shares (it needs that chunk and all
+    /// above it up to its own), and how many of those chunks are not done yet.
+    need: Vec<usize>,
+    waiting: Vec<AtomicUsize>,
+    /// Per chunk, the highest group that needs it, and how many groups needing it are
+    /// not done yet.
+    last_reader: Vec<usize>,
+    readers: Vec<AtomicUsize>,
+}
+
+impl<'s, 'b> InOrder<'s, 'b> {
+    /// The pass over the chunks' buffers `bufs`, their pieces and the groups of bodies
+    /// (one per chunk).
+    fn new<'a>(
+        plan: &SweepPlan,
+        bufs: impl Iterator<Item = (&'a mut Vec<PairOut>, &'a mut FarShares)>,
+        pieces: impl Iterator<Item = ((&'s mut [Vector], &'s mut [bool]), &'s mut [Vector])>,
+        near: impl Iterator<Item = &'s mut NearChunk>,
+        groups: Vec<BodiesMut<'b>>,
+    ) -> InOrder<'s, 'b> {
+        let chunks: Vec<Mutex<Option<ChunkWork>>> = bufs
+            .zip(pieces)
+            .zip(near)
+            .map(|(((shares, far), ((hist, flags), wh)), near)| {
+                Mutex::new(Some(ChunkWork {
+                    shares: std::mem::take(shares),
+                    far: std::mem::take(far),
+                    hist,
+                    flags,
+                    wh,
+                    near,
+                }))
+            })
+            .collect();
+        let n = chunks.len();
+        let need: Vec<usize> = (0..n)
+            .map(|g| {
+                (plan.group_first[g].min(g)..=g)
+                    .map(|c| plan.lowest[c])
+                    .min()
+                    .unwrap_or(g)
+            })
+            .collect();
+        let mut last_reader: Vec<usize> = (0..n).collect();
+        let mut readers = vec![0; n];
+        for (g, &lo) in need.iter().enumerate() {
+            for d in lo..=g {
+                last_reader[d] = last_reader[d].max(g);
+                readers[d] += 1;
+            }
+        }
+        InOrder {
+            next: AtomicUsize::new(0),
+            done: (0..n).map(|_| OnceLock::new()).collect(),
+            groups: groups.into_iter().map(|g| Mutex::new(Some(g))).collect(),
+            waiting: need
+                .iter()
+                .enumerate()
+                .map(|(g, &lo)| AtomicUsize::new(g + 1 - lo))
+                .collect(),
+            need,
+            last_reader,
+            readers: readers.into_iter().map(AtomicUsize::new).collect(),
+            chunks,
+        }
+    }
+}
+
+/// What a thread of the in-order pass leaves: the flags of the groups it finished, and the
+/// buffers it holds.
+type InOrderDone = (Vec<(usize, BodyFlag)>, Vec<Vec<PairOut>>);
+
+/// One thread's part of the in-order pass (see [`Pipeline::forces`]): it takes the next
+/// chunk and does its contacts, then finishes each group for which that chunk was the last
+/// one needed, while the chunk's sums are in cache. The shares of a group's spheres are
+/// summed in the same order whichever thread finishes it. The window of a chunk that no
+/// group reads any more serves this thread's next chunk, still in cache (its cold buffer is
+/// set aside). Returns the flags of the groups this thread finished, and the buffers it
+/// holds.
+fn work_in_order(
+    cx: &ContactInputs,
+    inp: &BodyInputs,
+    plan: &SweepPlan,
+    st: &InOrder,
+    touching: &mut Vec<(u32, u32)>,
+) -> InOrderDone {
+    let mut scratch = FarScratch::default();
+    let mut flags = Vec::new();
+    let (mut hot, mut cold): (Vec<Vec<PairOut>>, Vec<Vec<PairOut>>) = (Vec::new(), Vec::new());
+    loop {
+        let c = st.next.fetch_add(1, Ordering::Relaxed);
+        let Some(slot) = st.chunks.get(c) else {
+            break;
+        };
+        let work = slot.lock().ok().and_then(|mut w| w.take());
+        let Some(ChunkWork {
+            mut shares,
+            mut far,
+            hist,
+            flags: touched,
+            wh,
+            near,
+        }) = work
+        else {
+            continue;
+        };
+        if let Some(buf) = hot.pop() {
+            cold.push(std::mem::replace(&mut shares, buf));
+        }
+        let stats = contact_chunk(
+            cx,
+            c,
+            &mut shares,
+            &mut far,
+            touching,
+            wh,
+            hist,
+            touched,
+            near,
+        );
+        let shares = RwLock::new(shares);
+        let _ = st.done[c].set(ChunkDone { shares, far, stats });
+        for g in c..=st.last_reader[c] {
+            // The thread that counts down a group's last chunk finishes it (the count
+            // orders every chunk's sums before its reads).
+            if st.need[g] > c || st.waiting[g].fetch_sub(1, Ordering::AcqRel) != 1 {
+                continue;
+            }
+            let lo = st.need[g];
+            let done: Vec<&ChunkDone> = st.done[lo..=g]
+                .iter()
+                .map(|d| d.get().expect("a counted-down chunk is done"))
+                .collect();
+            let group = st.groups[g].lock().ok().and_then(|mut b| b.take());
+            if let Some(mut group) = group.filter(|b| !b.x.is_empty()) {
+                let held: Vec<_> = done
+                    .iter()
+                    .map(|d| d.shares.read().unwrap_or_else(PoisonError::into_inner))
+                    .collect();
+                let views: Vec<&[PairOut]> = held.iter().map(|v| v.as_slice()).collect();
+                // Per chunk, the lowest chunk whose window reaches it.
+                let reached: Vec<usize> = (lo..=g)
+                    .map(|e| {
+                        (plan.lowest[e].max(lo)..e)
+                            .find(|&d| d * SPHERE_CHUNK + views[d - lo].len() > e * SPHERE_CHUNK)
+                            .unwrap_or(e)
+                    })
+                    .collect();
+                let mine = scratch.gather(done.iter().map(|d| &d.far), cx.far_width, &group);
+                let sums = Sums {
+                    shares: &views,
+                    base: lo,
+                    lowest: &reached,
+                    far: mine,
+                };
+                flags.push((g, finish_group(inp, &mut group, &sums)));
+            }
+            // The windows this group was the last to read.
+            for (d, chunk) in (lo..=g).zip(&done) {
+                if st.readers[d].fetch_sub(1, Ordering::AcqRel) == 1 {
+                    let mut shares = chunk.shares.write().unwrap_or_else(PoisonError::into_inner);
+                    hot.push(std::mem::take(&mut *shares));
+                }
+            }
+        }
+    }
+    hot.append(&mut cold);
+    (flags, hot)
 }
 
 /// A chunk's far shares, by the block of [`ContactInputs::far_width`] spheres their sphere

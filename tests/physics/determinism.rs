@@ -14,12 +14,14 @@
 //! random so that few pairs touch at a time (many shares go to the far lists), exercises
 //! the two ways the contact pass finishes bodies: on one thread it sweeps all chunks in
 //! order and finishes (sums, kicks and drifts) each body as soon as its sums are complete,
-//! recycling the windows of finished chunks; on several, each chunk is swept on its own
-//! and the bodies are finished after all of them. Each step but the last of a `run` also
-//! does the next step's drift. The same sums in the same order must come out whichever
-//! way: the bed stepped by one `run` on 1, 2 and 3 threads, and one step per call (no drift
-//! ahead), and with its far shares kept in wider blocks than one per chunk (as in a world of
-//! many chunks), must end bitwise the same.
+//! recycling the windows of finished chunks; on several, the threads take the chunks in
+//! order as they go, and whichever thread completes the last chunk a group of bodies needs
+//! finishes that group. Each step but the last of a `run` also does the next step's drift.
+//! The same sums in the same order must come out whichever way: the bed stepped by one
+//! `run` on 1, 2, 3 and 9 threads (more threads than chunks, and than cores: a thread is
+//! put off at any point), and one step per call (no drift ahead), and with its far shares
+//! kept in wider blocks than one per chunk (as in a world of many chunks), must end
+//! bitwise the same.
 //!
 //! The contact pass tests only the near lists (the listed pairs that were within a small
 //! margin when it last tested the whole list) while no sphere can have moved half that
@@ -309,9 +311,10 @@ fn a_bed_ordered_in_space_steps_to_the_same_bits_on_any_number_of_threads() {
     let one = layered_bed(1, steps, false, FAR_BLOCKS);
     let two = layered_bed(2, steps, false, FAR_BLOCKS);
     let three = layered_bed(3, steps, false, FAR_BLOCKS);
+    let nine = layered_bed(9, steps, false, FAR_BLOCKS);
     let stepped = layered_bed(2, steps, true, FAR_BLOCKS);
     // The 8 chunks' far shares in 3 blocks of 3 chunks (as in a world of more than
-    // FAR_BLOCKS chunks), on 1 thread (gathered in the sweep) and 2 (after it).
+    // FAR_BLOCKS chunks), on 1 thread and on 2.
     let wide_one = layered_bed(1, steps, false, 3);
     let wide_two = layered_bed(2, steps, false, 3);
     println!(
@@ -336,6 +339,7 @@ fn a_bed_ordered_in_space_steps_to_the_same_bits_on_any_number_of_threads() {
         three.state_hash(),
         "1 thread vs 3 threads"
     );
+    assert_eq!(one.state_hash(), nine.state_hash(), "1 thread vs 9 threads");
     assert_eq!(
         two.state_hash(),
         stepped.state_hash(),
@@ -351,7 +355,7 @@ fn a_bed_ordered_in_space_steps_to_the_same_bits_on_any_number_of_threads() {
         wide_two.state_hash(),
         "wide far blocks, 2 threads"
     );
-    for w in [&two, &three, &stepped, &wide_one, &wide_two] {
+    for w in [&two, &three, &nine, &stepped, &wide_one, &wide_two] {
         assert_same_bodies(&one, w);
     }
 }
