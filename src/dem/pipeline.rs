@@ -1438,11 +1438,16 @@ fn sweep(
         }
         if !g.x.is_empty() {
             let mine = scratch.gather(far.iter().take(c + 1), cx.far_width, &g);
-            let views: Vec<&[PairOut]> = shares.iter().map(Vec::as_slice).collect();
+            // The windows from the lowest one reaching the group's spheres.
+            let lo = (plan.group_first[c].min(c)..=c)
+                .map(|e| reached[e])
+                .min()
+                .unwrap_or(c);
+            let views: Vec<&[PairOut]> = shares[lo..=c].iter().map(Vec::as_slice).collect();
             let sums = Sums {
                 shares: &views,
-                base: 0,
-                lowest: &reached,
+                base: lo,
+                lowest: &reached[lo..],
                 far: mine,
             };
             done.push((c, finish_group(inp, &mut g, &sums)));
