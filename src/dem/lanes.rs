@@ -57,6 +57,12 @@ impl Kin {
         self.material = material.0 as u64;
     }
 
+    /// The same sphere with velocity `v` and angular velocity `w`.
+    #[inline(always)]
+    pub fn moved(&self, v: Vector, w: Vector) -> Kin {
+        Kin { v, w, ..*self }
+    }
+
     pub fn material(&self) -> MaterialId {
         MaterialId(self.material as u16)
     }

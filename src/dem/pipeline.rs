@@ -181,6 +181,10 @@ pub struct Pipeline {
     /// The flags of a drift done with the last contact pass, for the next step to raise
     /// (None: the next step drifts on its own).
     pending_drift: Option<DriftFlags>,
+    /// Whether a drift done with the contact pass left the world's copies of the plain
+    /// spheres' positions and velocities behind their records (see
+    /// [`Pipeline::sync_plain`]).
+    plain_stale: bool,
     /// Largest sphere displacement since the last list build, measured by the last drift
     /// (None: measure it again).
     max_displacement: Option<Real>,
@@ -238,6 +242,7 @@ impl Pipeline {
             geo_next: Vec::new(),
             kin_next: Vec::new(),
             pending_drift: None,
+            plain_stale: false,
             max_displacement: None,
             max_step: None,
             stats: EngineStats::default(),
@@ -258,14 +263,43 @@ impl Pipeline {
         // One entry into the pool for all the steps: entering it from outside costs a
         // cross-thread hand-off (tens of microseconds), as much as a small scene's step.
         let pool = self.pool.clone();
-        pool.install(|| {
+        let r = pool.install(|| {
             // Each step but the last does the next one's drift with its contact pass.
             self.pending_drift = None;
             for k in 0..steps {
                 self.step_inner(world, k + 1 < steps)?;
             }
             Ok(())
-        })
+        });
+        // The world whole again, also where a step failed.
+        self.sync_plain(world);
+        r
+    }
+
+    /// Writes the world's copies of the plain spheres' positions and velocities (the
+    /// body's centre, velocity and angular velocity, the sphere's centre) from their
+    /// records, where the last passes moved them without (see [`kick_drift_plain`]); the
+    /// same values, so the same bits. Before anything reads them: a step that does not
+    /// drift with its pass, a list build, the end of [`Pipeline::run`].
+    fn sync_plain(&mut self, world: &mut World) {
+        if !std::mem::take(&mut self.plain_stale) {
+            return;
+        }
+        let World {
+            bodies: b,
+            spheres: s,
+            ..
+        } = world;
+        for i in 0..b.len() {
+            if b.isotropic[i] && b.sphere_count[i] == 1 {
+                let g = b.first_sphere[i] as usize;
+                let (geo, kin) = (&self.geo[g], &self.kin[g]);
+                b.position[i] = geo.x;
+                b.velocity[i] = kin.v;
+                b.angular_velocity[i] = kin.w;
+                s.position[g] = geo.x;
+            }
+        }
     }
 
     /// Advances the world by one step of [`World::dt`].
@@ -369,6 +403,7 @@ impl Pipeline {
     /// bodies (a body's spheres are contiguous, so each chunk owns a range of spheres).
     /// Raises the blow-up flags of the drift.
     fn kick_drift(&mut self, world: &mut World, dt: Real) -> Result<(), BlowUp> {
+        debug_assert!(!self.plain_stale, "a drift from a world left behind");
         let split = self.min_split(world);
         let chunk = body_chunk(world);
         let (nb, n) = (world.bodies.len(), world.spheres.len());
@@ -399,6 +434,7 @@ impl Pipeline {
             &offsets,
             &mut self.geo,
             &mut self.kin,
+            (&[], &[]),
             (dt, limit),
             moves,
         );
@@ -460,10 +496,16 @@ impl Pipeline {
         // The drift measured the displacements; a force evaluation outside a step measures.
         let (moved, stepped) = (self.max_displacement.take(), self.max_step.take());
         let (moved, stepped) = if kick { (moved, stepped) } else { (None, None) };
+        if !(drift && moved.is_some()) {
+            // This pass reads the world's positions or velocities, or moves the plain
+            // spheres the slow way.
+            self.sync_plain(world);
+        }
         if world
             .contacts
             .needs_rebuild(&world.spheres, &world.walls, skin, moved)
         {
+            self.sync_plain(world);
             let t = tick(self.profile);
             world
                 .contacts
@@ -621,6 +663,7 @@ impl Pipeline {
                 &groups,
                 &mut self.geo_next,
                 &mut self.kin_next,
+                (&self.geo, &self.kin),
                 (dt, limit),
                 moves,
             );
@@ -706,6 +749,7 @@ impl Pipeline {
         if drift {
             std::mem::swap(&mut self.geo, &mut self.geo_next);
             std::mem::swap(&mut self.kin, &mut self.kin_next);
+            self.plain_stale = true;
             let mut body_flags = body_flags;
             body_flags.sort_by_key(|&(c, _)| c);
             let flags = DriftFlags::merge(body_flags.iter().map(|(_, f)| f));
@@ -878,6 +922,9 @@ struct BodyInputs<'a> {
     reach: Vec<Real>,
     /// Sphere positions at the last list build, and whether they are those of these spheres.
     reference: &'a [Vector],
+    /// The records the contact pass reads (this step's state of the spheres).
+    cur_geo: &'a [Geo],
+    cur_kin: &'a [Kin],
     track: bool,
     dt: Real,
     half: Real,
@@ -918,6 +965,7 @@ fn body_views_of<'a>(
     offsets: &[usize],
     geo: &'a mut [Geo],
     kin: &'a mut [Kin],
+    (cur_geo, cur_kin): (&'a [Geo], &'a [Kin]),
     (dt, limit): (Real, Real),
     moves: Moves,
 ) -> (BodyInputs<'a>, Vec<BodiesMut<'a>>) {
@@ -982,6 +1030,8 @@ fn body_views_of<'a>(
             })
             .collect(),
         reference,
+        cur_geo,
+        cur_kin,
         track: reference.len() == ns,
         dt,
         half: 0.5 * dt,
@@ -1140,6 +1190,13 @@ fn raise(
 /// the same operations in the same order, on values held in registers and stored once
 /// (stores read back at once, or records built on the stack and copied, stall the loads
 /// that follow them).
+///
+/// Its position and velocity come from its records of this step, which the contact pass
+/// has just read (its centre is its body's: the arm is zero), and go only to the records
+/// of the next step: the world's copies (`bodies.position`, `velocity`,
+/// `angular_velocity`, `spheres.position`) are left behind until
+/// [`Pipeline::sync_plain`] writes them, which halves the arrays the step streams through
+/// for a plain sphere.
 #[inline(always)]
 fn kick_drift_plain(
     inp: &BodyInputs,
@@ -1152,33 +1209,26 @@ fn kick_drift_plain(
 ) {
     let i = m.body0 + k;
     let (dt, half) = (inp.dt, inp.half);
+    let (cg, ck) = (&inp.cur_geo[g], &inp.cur_kin[g]);
     let (inv_mass, inv_inertia) = (inp.inv_mass[i], inp.inv_inertia[i].x);
     // The second half kick (its angular velocity is overwritten by the drift's below).
-    let mut v = m.v[k] + f * (half * inv_mass);
+    let mut v = ck.v + f * (half * inv_mass);
     let mut l = m.l[k] + t * half;
     // The next step's first half kick and drift.
     v += f * (half * inv_mass);
     let step = v * dt;
-    let x = m.x[k] + step;
+    let x = cg.x + step;
     l += t * half;
     let w = l * inv_inertia;
-    let s = g - m.sphere0;
-    let px = x + m.pa[s];
     if inp.track {
-        flag.max_disp2 = flag.max_disp2.max((px - inp.reference[g]).norm_squared());
+        flag.max_disp2 = flag.max_disp2.max((x - inp.reference[g]).norm_squared());
     }
     // Its step is the body's (to rounding, which the near lists' spare margin covers).
     flag.max_step2 = flag.max_step2.max(step.norm_squared());
-    m.v[k] = v;
-    m.x[k] = x;
     m.l[k] = l;
-    m.w[k] = w;
-    m.px[s] = px;
-    m.pg[s] = Geo {
-        x: px,
-        r: inp.radius[g],
-    };
-    m.pk[s].set(v, w, inp.inv_m[g], inp.material[g]);
+    let s = g - m.sphere0;
+    m.pg[s] = Geo { x, r: cg.r };
+    m.pk[s] = ck.moved(v, w);
     raise(flag, i, &v, &x, &l, step, inp.limit);
 }
 
@@ -1233,14 +1283,22 @@ fn finish_group(inp: &BodyInputs, m: &mut BodiesMut, sums: &Sums) -> BodyFlag {
             fb += fs;
             tb += ts + m.pa[sidx - m.sphere0].cross(&fs);
         }
+        // A plain sphere moved with the pass has its velocity in its record (see
+        // [`kick_drift_plain`]).
+        let fused_plain = kick && drift && inp.iso[i] && inp.count[i] == 1;
         fb += gravity * inp.mass[i];
         if visc > 0.0 {
-            fb -= m.v[k] * (visc * inp.mass[i]);
+            let v = if fused_plain {
+                inp.cur_kin[s0].v
+            } else {
+                m.v[k]
+            };
+            fb -= v * (visc * inp.mass[i]);
             tb -= m.l[k] * visc;
         }
         m.f[k] = fb;
         m.t[k] = tb;
-        if kick && drift && inp.iso[i] && inp.count[i] == 1 {
+        if fused_plain {
             kick_drift_plain(inp, m, k, s0, fb, tb, &mut flag);
         } else if kick {
             m.v[k] += fb * (half * inp.inv_mass[i]);

@@ -21,7 +21,9 @@
 //! `run` on 1, 2, 3 and 9 threads (more threads than chunks, and than cores: a thread is
 //! put off at any point), and one step per call (no drift ahead), and with its far shares
 //! kept in wider blocks than one per chunk (as in a world of many chunks), must end
-//! bitwise the same.
+//! bitwise the same; so must the bed with viscous damping and frequent energy checks, by
+//! one `run` and one step per call (within a run a plain sphere's drift writes only its
+//! records, and the world's copies catch up before anything reads them).
 //!
 //! The contact pass tests only the near lists (the listed pairs that were within a small
 //! margin when it last tested the whole list) while no sphere can have moved half that
@@ -68,8 +70,12 @@ fn add_container(world: &mut World, floor: MaterialId, side: MaterialId, radius:
 }
 
 /// The bodies of `a` and `b` are bitwise in the same state (the hash aside): positions,
-/// velocities, orientations and angular momenta.
+/// velocities, orientations, angular momenta and velocities, and their spheres' centres.
 fn assert_same_bodies(a: &World, b: &World) {
+    assert!(
+        a.spheres.position == b.spheres.position,
+        "sphere centres differ"
+    );
     let (a, b) = (&a.bodies, &b.bodies);
     assert!(a.position == b.position, "positions differ");
     assert!(a.velocity == b.velocity, "velocities differ");
@@ -77,6 +83,10 @@ fn assert_same_bodies(a: &World, b: &World) {
     assert!(
         a.angular_momentum == b.angular_momentum,
         "angular momenta differ"
+    );
+    assert!(
+        a.angular_velocity == b.angular_velocity,
+        "angular velocities differ"
     );
 }
 
@@ -252,7 +262,26 @@ fn layered_bed_with(
     far_blocks: usize,
     near_margin: Real,
 ) -> (World, u64) {
-    let mut world = World::new(WorldParams::default());
+    layered_bed_in(
+        WorldParams::default(),
+        threads,
+        steps,
+        one_by_one,
+        far_blocks,
+        near_margin,
+    )
+}
+
+/// [`layered_bed_with`] in a world of the given parameters.
+fn layered_bed_in(
+    params: WorldParams,
+    threads: usize,
+    steps: u64,
+    one_by_one: bool,
+    far_blocks: usize,
+    near_margin: Real,
+) -> (World, u64) {
+    let mut world = World::new(params);
     let grain = world
         .add_material(material("resin", 1.0e7, 0.5, 0.5))
         .expect("valid material");
@@ -358,6 +387,48 @@ fn a_bed_ordered_in_space_steps_to_the_same_bits_on_any_number_of_threads() {
     for w in [&two, &three, &nine, &stepped, &wide_one, &wide_two] {
         assert_same_bodies(&one, w);
     }
+}
+
+#[test]
+fn a_damped_bed_steps_to_the_same_bits_by_one_run_and_one_step_per_call() {
+    // Within a run, the drift done with each contact pass moves a plain sphere in its
+    // records alone and the world's copies catch up before anything reads them (a step
+    // that checks the energy, a list build, the end of the run): with viscous damping
+    // (which reads the velocity) and an energy check every 50 steps, the run must end as
+    // one step per call does, on one thread and on two.
+    let params = WorldParams {
+        viscous_damping: 20.0,
+        energy_check_interval: 50,
+        ..WorldParams::default()
+    };
+    let steps = 600;
+    let run = |threads, one_by_one| {
+        layered_bed_in(
+            params.clone(),
+            threads,
+            steps,
+            one_by_one,
+            FAR_BLOCKS,
+            NEAR_MARGIN,
+        )
+        .0
+    };
+    let stepped = run(2, true);
+    for threads in [1, 2] {
+        let whole = run(threads, false);
+        assert_eq!(
+            whole.state_hash(),
+            stepped.state_hash(),
+            "one run on {threads} threads vs one step per call"
+        );
+        assert_same_bodies(&whole, &stepped);
+    }
+    let undamped = layered_bed(2, steps, true, FAR_BLOCKS);
+    assert_ne!(
+        undamped.state_hash(),
+        stepped.state_hash(),
+        "the damping changed nothing"
+    );
 }
 
 /// The layered bed with, on top of it, a rigid cube of 11 x 11 x 11 overlapping spheres
