@@ -1,5 +1,6 @@
-//! The packed sphere records of the contact pass, and how a batch's lanes are filled from
-//! them.
+//! The packed sphere records of the contact pass, how the touching pairs of the near
+//! lists are selected from them ([`select_near`], eight pairs at a time on AVX-512), and how
+//! a batch's lanes are filled from them.
 //!
 //! The contact pass reads a sphere through two records instead of six arrays: [`Geo`]
 //! (centre and radius, read for every listed pair) and [`Kin`] (velocity, angular
@@ -66,6 +67,233 @@ impl Kin {
     pub fn material(&self) -> MaterialId {
         MaterialId(self.material as u16)
     }
+}
+
+/// A pair of a chunk's near lists (see [`super::neighbor::NearLists`]): its index in the
+/// chunk's piece of the list, whether it touched at its last test (the index's top bit),
+/// and its higher sphere; eight bytes, so that eight entries load as one vector.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[repr(C)]
+pub(crate) struct Near {
+    tagged: u32,
+    /// The pair's higher sphere.
+    pub partner: u32,
+}
+
+/// The tag bit of [`Near`]'s index: the pair touched at its last test.
+const TOUCHED: u32 = 1 << 31;
+
+impl Near {
+    /// Pair `pair` (below 2^31) with higher sphere `partner`, which touched at its last test
+    /// or not.
+    pub fn new(pair: u32, partner: u32, touched: bool) -> Near {
+        debug_assert!(pair < TOUCHED, "pair index {pair} out of range");
+        Near {
+            tagged: pair | (touched as u32) << 31,
+            partner,
+        }
+    }
+
+    /// The pair's index in the chunk's piece of the list.
+    #[inline(always)]
+    pub fn pair(&self) -> u32 {
+        self.tagged & !TOUCHED
+    }
+
+    /// Whether the pair touched at its last test.
+    #[inline(always)]
+    pub fn touched(&self) -> bool {
+        self.tagged & TOUCHED != 0
+    }
+
+    #[inline(always)]
+    fn set_touched(&mut self, touched: bool) {
+        self.tagged = self.pair() | (touched as u32) << 31;
+    }
+}
+
+/// A touching pair of a chunk: its index in the chunk's piece of the list and its lower
+/// sphere's index in the chunk (eight bytes: the vector selection stores eight at once).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[repr(C)]
+pub(crate) struct Touch {
+    pub pair: u32,
+    pub sphere: u32,
+}
+
+/// Notes the outcome of near pair `e`'s test when it differs from its last one (rare, so
+/// the branch is predicted): the pair's flag, and its spring when it has just come apart.
+#[inline(always)]
+fn note_change(e: &mut Near, touch: bool, flags: &mut [bool], hist: &mut [Vector]) {
+    if touch != e.touched() {
+        e.set_touched(touch);
+        let q = e.pair() as usize;
+        flags[q] = touch;
+        if !touch {
+            hist[q] = Vector::zeros();
+        }
+    }
+}
+
+/// Tests the pairs of a chunk's near lists (`pairs`, in list order; `own[e]`, the lower
+/// sphere of pair `e`, is sphere `s0 + own[e]`) and writes the touching ones, in list order,
+/// to the front of `touching` (at least as long as `pairs`); returns how many touch. A pair
+/// whose outcome changed has its tag and its flag in `flags` set, and its spring in `hist`
+/// cleared when it came apart. It asks early for each partner's kinematics in `kin`, which
+/// the pairs' evaluation reads next.
+///
+/// On a CPU with AVX-512 it tests eight pairs at once (eight records of each side
+/// transposed in registers, as [`fill`] does; the touching ones compressed into one
+/// store); elsewhere one by one. The arithmetic is the scalar test's, lane by lane
+/// (`(dx^2 + dy^2) + dz^2 < (ri + rj)^2`), so both find the same pairs; a unit test holds
+/// the two to that.
+///
+/// Panics if an index is out of range of its slice, or `touching` is shorter than `pairs`
+/// (an internal error: the pass builds the near lists from its own list).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn select_near(
+    geo: &[Geo],
+    kin: &[Kin],
+    s0: usize,
+    pairs: &mut [Near],
+    own: &[u32],
+    touching: &mut [Touch],
+    flags: &mut [bool],
+    hist: &mut [Vector],
+) -> usize {
+    assert!(
+        own.len() == pairs.len() && touching.len() >= pairs.len(),
+        "near lists out of shape"
+    );
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F; the slices' lengths were checked above.
+            return unsafe { select_near_avx512(geo, kin, s0, pairs, own, touching, flags, hist) };
+        }
+    }
+    select_near_fields(geo, kin, s0, pairs, own, touching, 0, 0, flags, hist)
+}
+
+/// [`select_near`] one pair at a time, from pair `from` on, after `n_touch` touching ones;
+/// returns the number of touching pairs.
+#[allow(clippy::too_many_arguments)]
+fn select_near_fields(
+    geo: &[Geo],
+    kin: &[Kin],
+    s0: usize,
+    pairs: &mut [Near],
+    own: &[u32],
+    touching: &mut [Touch],
+    from: usize,
+    mut n_touch: usize,
+    flags: &mut [bool],
+    hist: &mut [Vector],
+) -> usize {
+    let last = pairs.len().saturating_sub(1);
+    for e in from..pairs.len() {
+        let (k, j) = (own[e], pairs[e].partner as usize);
+        super::pipeline::prefetch(&kin[j]);
+        super::pipeline::prefetch(&geo[pairs[(e + 16).min(last)].partner as usize]);
+        let (gi, gj) = (&geo[s0 + k as usize], &geo[j]);
+        let rs = gi.r + gj.r;
+        let touch = (gj.x - gi.x).norm_squared() < rs * rs;
+        touching[n_touch] = Touch {
+            pair: pairs[e].pair(),
+            sphere: k,
+        };
+        n_touch += touch as usize;
+        note_change(&mut pairs[e], touch, flags, hist);
+    }
+    n_touch
+}
+
+/// [`select_near`] eight pairs at a time.
+///
+/// # Safety
+/// The CPU must have AVX-512F, `own` must be as long as `pairs`, and `touching` at least as
+/// long.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn select_near_avx512(
+    geo: &[Geo],
+    kin: &[Kin],
+    s0: usize,
+    pairs: &mut [Near],
+    own: &[u32],
+    touching: &mut [Touch],
+    flags: &mut [bool],
+    hist: &mut [Vector],
+) -> usize {
+    use std::arch::x86_64::*;
+    let n = pairs.len();
+    let mut n_touch = 0;
+    let mut e = 0;
+    let load = |g: &Geo| {
+        // SAFETY: a `Geo` is 4 f64s, `repr(C)` with no padding.
+        unsafe { _mm256_loadu_pd((g as *const Geo).cast::<f64>()) }
+    };
+    while e + LANES <= n {
+        let mut gi = [_mm256_setzero_pd(); LANES];
+        let mut gj = [_mm256_setzero_pd(); LANES];
+        for l in 0..LANES {
+            let j = pairs[e + l].partner as usize;
+            gi[l] = load(&geo[s0 + own[e + l] as usize]);
+            gj[l] = load(&geo[j]);
+            super::pipeline::prefetch(&kin[j]);
+        }
+        // The springs the evaluation gathers next: the group's pairs lie in a short run of
+        // the list, from its first to its last.
+        super::pipeline::prefetch(&hist[pairs[e].pair() as usize]);
+        super::pipeline::prefetch(&hist[pairs[e + LANES - 1].pair() as usize]);
+        let [xi, yi, zi, ri] = transpose_8x4(gi);
+        let [xj, yj, zj, rj] = transpose_8x4(gj);
+        let (dx, dy, dz) = (
+            _mm512_sub_pd(xj, xi),
+            _mm512_sub_pd(yj, yi),
+            _mm512_sub_pd(zj, zi),
+        );
+        let d2 = _mm512_add_pd(
+            _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)),
+            _mm512_mul_pd(dz, dz),
+        );
+        let rs = _mm512_add_pd(ri, rj);
+        let touch = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(d2, _mm512_mul_pd(rs, rs));
+        // SAFETY: `e + LANES <= n`, and a `Near` is two u32s (`repr(C)`): eight entries are
+        // 64 bytes, index in the low half of each 64-bit lane (little-endian), tag on top.
+        let (entries, spheres) = unsafe {
+            (
+                _mm512_loadu_si512(pairs.as_ptr().add(e).cast()),
+                _mm256_loadu_si256(own.as_ptr().add(e).cast()),
+            )
+        };
+        let last = _mm512_test_epi64_mask(entries, _mm512_set1_epi64(TOUCHED as i64));
+        let pair = _mm512_and_si512(entries, _mm512_set1_epi64(!TOUCHED as i64));
+        let packed = _mm512_or_si512(
+            pair,
+            _mm512_slli_epi64::<32>(_mm512_cvtepu32_epi64(spheres)),
+        );
+        // The touching lanes packed to the front, stored whole (a `Touch` is the index in
+        // the low half and the sphere in the high half of a 64-bit lane); the lanes past
+        // them are overwritten by the next store or lie past the count.
+        // SAFETY: `n_touch <= e` and `e + LANES <= n <= touching.len()`.
+        unsafe {
+            _mm512_storeu_si512(
+                touching.as_mut_ptr().add(n_touch).cast(),
+                _mm512_maskz_compress_epi64(touch, packed),
+            );
+        }
+        n_touch += touch.count_ones() as usize;
+        let mut changed = touch ^ last;
+        while changed != 0 {
+            let l = changed.trailing_zeros() as usize;
+            changed &= changed - 1;
+            note_change(&mut pairs[e + l], touch >> l & 1 != 0, flags, hist);
+        }
+        e += LANES;
+    }
+    select_near_fields(geo, kin, s0, pairs, own, touching, e, n_touch, flags, hist)
 }
 
 /// One lane of a batch: sphere `i`, sphere `j` (`j`'s centre minus `i`'s is the pair's
@@ -398,6 +626,127 @@ mod tests {
             fill(&mut fast, &lanes, &geo, &kin, &hist, &mats);
             fill_fields(&mut slow, &lanes, &geo, &kin, &hist, &mats);
             assert_eq!(bits(&fast), bits(&slow), "batch {batch}");
+        }
+    }
+
+    /// Whatever the CPU, [`select_near`] finds the touching pairs, in the same order, and
+    /// leaves the tags, flags and springs, that the one-by-one test gives: near lists of
+    /// several lengths (whole groups of eight and a remainder), pairs that touch, pairs
+    /// exactly at contact (not touching), a sphere with a non-finite centre (never
+    /// touching), pairs coming apart and coming together.
+    #[test]
+    fn the_fast_selection_finds_the_same_pairs() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
+        let n = 400;
+        let s0 = 50;
+        let mut geo: Vec<Geo> = (0..n)
+            .map(|_| Geo {
+                x: Vector::new(
+                    rng.random::<Real>() * 4e-3,
+                    rng.random::<Real>() * 4e-3,
+                    rng.random::<Real>() * 4e-3,
+                ),
+                r: 0.6e-3 + rng.random::<Real>() * 0.2e-3,
+            })
+            .collect();
+        // Sphere 61 exactly at contact with sphere 62 (on a line, radii and distance
+        // exact in binary); sphere 70 not finite.
+        geo[61] = Geo {
+            x: Vector::new(0.0, 0.0, 0.0),
+            r: 0.5,
+        };
+        geo[62] = Geo {
+            x: Vector::new(1.0, 0.0, 0.0),
+            r: 0.5,
+        };
+        geo[70].x.y = Real::NAN;
+        let kin = vec![Kin::default(); n];
+        for len in [0, 5, 8, 13, 64, 1001] {
+            let mut pairs = Vec::new();
+            let mut own = Vec::new();
+            let mut q = 0u32;
+            for e in 0..len {
+                let k = (e * 300 / len.max(1)) as u32;
+                let j = if s0 + k as usize == 61 {
+                    62
+                } else {
+                    rng.random_range(s0 + k as usize + 1..n) as u32
+                };
+                q += rng.random_range(1..4);
+                pairs.push(Near::new(q, j, rng.random::<bool>()));
+                own.push(k);
+            }
+            let m = q as usize + 1;
+            let mut flags = vec![false; m];
+            let hist = vec![Vector::new(1.0, 2.0, 3.0); m];
+            for p in &pairs {
+                flags[p.pair() as usize] = p.touched();
+            }
+            let (mut p_fast, mut p_slow) = (pairs.clone(), pairs.clone());
+            let (mut f_fast, mut f_slow) = (flags.clone(), flags.clone());
+            let (mut h_fast, mut h_slow) = (hist.clone(), hist.clone());
+            let mut t_fast = vec![Touch::default(); len];
+            let mut t_slow = vec![Touch::default(); len];
+            let fast = select_near(
+                &geo,
+                &kin,
+                s0,
+                &mut p_fast,
+                &own,
+                &mut t_fast,
+                &mut f_fast,
+                &mut h_fast,
+            );
+            let slow = select_near_fields(
+                &geo,
+                &kin,
+                s0,
+                &mut p_slow,
+                &own,
+                &mut t_slow,
+                0,
+                0,
+                &mut f_slow,
+                &mut h_slow,
+            );
+            assert_eq!(fast, slow, "{len} pairs: touching count");
+            assert_eq!(t_fast[..fast], t_slow[..slow], "{len} pairs: touching");
+            assert_eq!(p_fast, p_slow, "{len} pairs: tags");
+            assert_eq!(f_fast, f_slow, "{len} pairs: flags");
+            assert!(h_fast == h_slow, "{len} pairs: springs");
+            // The one-by-one test against the definition.
+            let expect: Vec<Touch> = pairs
+                .iter()
+                .zip(&own)
+                .filter(|(p, &k)| {
+                    let (gi, gj) = (&geo[s0 + k as usize], &geo[p.partner as usize]);
+                    let rs = gi.r + gj.r;
+                    (gj.x - gi.x).norm_squared() < rs * rs
+                })
+                .map(|(p, &k)| Touch {
+                    pair: p.pair(),
+                    sphere: k,
+                })
+                .collect();
+            assert_eq!(t_slow[..slow], expect[..], "{len} pairs: definition");
+            for (p, e) in p_slow.iter().enumerate() {
+                let q = e.pair() as usize;
+                let touch = expect.iter().any(|t| t.pair == e.pair());
+                assert_eq!(e.touched(), touch, "{len} pairs: tag of entry {p}");
+                assert_eq!(f_slow[q], touch, "{len} pairs: flag of pair {q}");
+                let cleared = pairs[p].touched() && !touch;
+                assert_eq!(
+                    h_slow[q] == Vector::zeros(),
+                    cleared,
+                    "{len} pairs: spring {q}"
+                );
+            }
+            if len == 1001 {
+                assert!(
+                    slow > 50 && slow < len - 50,
+                    "{slow} of {len} touch: too few either way"
+                );
+            }
         }
     }
 }

@@ -26,6 +26,7 @@ use rayon::prelude::*;
 
 use crate::math::{Real, Vector};
 
+use super::lanes::Near;
 use super::wall::WallSet;
 use super::world::SphereSet;
 
@@ -93,11 +94,11 @@ pub(crate) struct NearLists {
 /// One chunk's [`NearLists`].
 #[derive(Clone, Debug, Default)]
 pub(crate) struct NearChunk {
-    /// Per sphere of the chunk, where its pairs start in `pairs` (one more entry, the end).
-    pub rows: Vec<u32>,
-    /// `(pair, partner)`: the pair's index in the chunk's piece of the list, and its
-    /// higher sphere.
-    pub pairs: Vec<(u32, u32)>,
+    /// The pairs, in list order: each one's index in the chunk's piece of the list,
+    /// whether it touched at its last test, and its higher sphere.
+    pub pairs: Vec<Near>,
+    /// Per pair, its lower sphere's index in the chunk.
+    pub own: Vec<u32>,
 }
 
 /// Reusable buffers of a list build.

@@ -35,7 +35,7 @@ use crate::math::{Real, Rotation, Vector};
 use super::contact::hertz_mindlin;
 use super::error::BlowUp;
 use super::kernel::{self, PairBatch, PairResult, LANES};
-use super::lanes::{self, Geo, Kin};
+use super::lanes::{self, Geo, Kin, Near, Touch};
 use super::mass::BodyTemplate;
 use super::material::{MaterialId, MaterialSet};
 use super::neighbor::{split_by_sphere_chunks, NearChunk, NeighborScratch, SPHERE_CHUNK};
@@ -171,7 +171,7 @@ pub struct Pipeline {
     /// Per thread of the contact pass, the touching pairs of its chunk at hand: `(pair, sphere)`,
     /// the pair's index in the chunk's piece of the list and its lower sphere's in the
     /// chunk.
-    touching: Vec<Vec<(u32, u32)>>,
+    touching: Vec<Vec<Touch>>,
     /// The spheres' records the next contact pass reads.
     geo: Vec<Geo>,
     kin: Vec<Kin>,
@@ -1424,7 +1424,7 @@ struct ContactInputs<'a> {
 struct SweepWork<'s, 'b> {
     shares: &'s mut [Vec<PairOut>],
     far: &'s mut [FarShares],
-    touching: &'s mut Vec<(u32, u32)>,
+    touching: &'s mut Vec<Touch>,
     hist: Vec<&'s mut [Vector]>,
     flags: Vec<&'s mut [bool]>,
     wh: Vec<&'s mut [Vector]>,
@@ -1638,7 +1638,7 @@ fn work_in_order(
     inp: &BodyInputs,
     plan: &SweepPlan,
     st: &InOrder,
-    touching: &mut Vec<(u32, u32)>,
+    touching: &mut Vec<Touch>,
 ) -> InOrderDone {
     let mut scratch = FarScratch::default();
     let mut flags = Vec::new();
@@ -1800,12 +1800,15 @@ fn note_pair(
     touch: bool,
     q: usize,
     k: usize,
-    touching: &mut [(u32, u32)],
+    touching: &mut [Touch],
     n_touch: &mut usize,
     flags: &mut [bool],
     hist: &mut [Vector],
 ) {
-    touching[*n_touch] = (q as u32, k as u32);
+    touching[*n_touch] = Touch {
+        pair: q as u32,
+        sphere: k as u32,
+    };
     *n_touch += touch as usize;
     if touch != flags[q] {
         flags[q] = touch;
@@ -1823,7 +1826,7 @@ fn contact_chunk(
     c: usize,
     acc: &mut Vec<PairOut>,
     far: &mut FarShares,
-    touching: &mut Vec<(u32, u32)>,
+    touching: &mut Vec<Touch>,
     wh: &mut [Vector],
     hist: &mut [Vector],
     flags: &mut [bool],
@@ -1854,18 +1857,18 @@ fn contact_chunk(
     let base = start[s0] as usize;
     let end = start[s0 + len] as usize;
     // a. Select the touching pairs (list order), without a branch on the outcome (which
-    // pairs touch is unpredictable), from the near lists or (taking them anew) from the
-    // whole list. Ask early for what b. and c. will read (the pass waits on memory more
-    // than on arithmetic): the springs a few pairs ahead, the sphere's wall springs, and
-    // below, each partner's kinematics and, some pairs ahead, its centre (its load,
-    // waited on, took a tenth of the z-1000 step).
-    touching.resize(end - base, (0, 0));
-    let mut n_touch = 0;
-    if let Some(margin) = renew {
-        near.rows.clear();
-        near.rows.push(0);
+    // pairs touch is unpredictable), from the near lists ([`lanes::select_near`]) or
+    // (taking them anew) from the whole list. Ask early for what b. and c. will read (the
+    // pass waits on memory more than on arithmetic): the springs a few pairs ahead, the
+    // sphere's wall springs, and below, each partner's kinematics and, some pairs ahead,
+    // its centre (its load, waited on, took a tenth of the z-1000 step).
+    touching.resize(end - base, Touch::default());
+    let n_touch = if let Some(margin) = renew {
+        let mut n_touch = 0;
         near.pairs.clear();
-        near.pairs.resize(end - base, (0, 0));
+        near.pairs.resize(end - base, Near::default());
+        near.own.clear();
+        near.own.resize(end - base, 0);
         let mut n_near = 0;
         for k in 0..len {
             let i = s0 + k;
@@ -1883,36 +1886,28 @@ fn contact_chunk(
                 prefetch(&geo[pj[(p + 16).min(end - 1)] as usize]);
                 let (d2, rs) = separation(gi, &geo[j]);
                 let reach = rs + margin;
-                near.pairs[n_near] = ((p - base) as u32, j as u32);
-                n_near += (d2 < reach * reach) as usize;
                 let touch = d2 < rs * rs;
+                near.pairs[n_near] = Near::new((p - base) as u32, j as u32, touch);
+                near.own[n_near] = k as u32;
+                n_near += (d2 < reach * reach) as usize;
                 note_pair(touch, p - base, k, touching, &mut n_touch, flags, hist);
             }
-            near.rows.push(n_near as u32);
         }
         near.pairs.truncate(n_near);
+        near.own.truncate(n_near);
+        n_touch
     } else {
-        let (rows, pairs) = (&near.rows, &near.pairs);
-        let last = pairs.len().saturating_sub(1);
-        for k in 0..len {
-            let i = s0 + k;
-            let gi = &geo[i];
-            let (a, b) = (rows[k] as usize, rows[k + 1] as usize);
-            if b > a {
-                prefetch(&hist[pairs[(a + 8).min(last)].0 as usize]);
-            }
-            if nw > 0 && mask[i] != 0 {
-                prefetch(&wh[k * nw]);
-            }
-            for e in a..b {
-                let (q, j) = (pairs[e].0 as usize, pairs[e].1 as usize);
-                prefetch(&kin[j]);
-                prefetch(&geo[pairs[(e + 16).min(last)].1 as usize]);
-                let (d2, rs) = separation(gi, &geo[j]);
-                note_pair(d2 < rs * rs, q, k, touching, &mut n_touch, flags, hist);
-            }
-        }
-    }
+        lanes::select_near(
+            geo,
+            kin,
+            s0,
+            &mut near.pairs,
+            &near.own,
+            touching,
+            flags,
+            hist,
+        )
+    };
     // The chunk's sums: its own spheres, then the window above them that its
     // pairs reach, up to HALO, when the window is not much larger than the number
     // of shares it would take (in a packing not ordered in space the partners are
@@ -1934,12 +1929,12 @@ fn contact_chunk(
     for group in touching[..n_touch].chunks(LANES) {
         // A short last group repeats its last pair in the spare lanes.
         let picked: [lanes::Lane; LANES] = std::array::from_fn(|l| {
-            let (q, k) = group[l.min(group.len() - 1)];
+            let Touch { pair: q, sphere: k } = group[l.min(group.len() - 1)];
             ((s0 + k as usize) as u32, pj[base + q as usize], q)
         });
         lanes::fill(&mut batch, &picked, geo, kin, hist, mats);
         kernel::evaluate(&batch, dt, &mut res);
-        for (l, &(q, k)) in group.iter().enumerate() {
+        for (l, &Touch { pair: q, sphere: k }) in group.iter().enumerate() {
             let (q, k) = (q as usize, k as usize);
             let lane = |v: &[[Real; LANES]; 3]| Vector::new(v[0][l], v[1][l], v[2][l]);
             let force = lane(&res.force);
@@ -2171,7 +2166,7 @@ impl FreeRotation {
 
 /// Asks the cache for the line holding `x` (a hint: no effect on results).
 #[inline(always)]
-fn prefetch<T>(x: &T) {
+pub(crate) fn prefetch<T>(x: &T) {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
