@@ -1786,6 +1786,20 @@ impl FarScratch {
     }
 }
 
+/// Sets `acc` to `len` zero sums with one `memset` (its widest stores), not the compiler's
+/// loop of 16-byte stores. A window handed on from a chunk done earlier is mostly out of
+/// the cache again by then: zeroing still takes about 3 % of the spheres-20k step.
+fn zero_sums(acc: &mut Vec<PairOut>, len: usize) {
+    acc.clear();
+    acc.reserve(len);
+    // SAFETY: the capacity holds `len` sums, a sum is six f64s, and all-zero bits are an
+    // f64's +0.0, the value `PairOut::default()` holds.
+    unsafe {
+        std::ptr::write_bytes(acc.as_mut_ptr(), 0, len);
+        acc.set_len(len);
+    }
+}
+
 /// The squared distance of two spheres' centres and the sum of their radii.
 #[inline(always)]
 fn separation(gi: &Geo, gj: &Geo) -> (Real, Real) {
@@ -1918,15 +1932,26 @@ fn contact_chunk(
     let window = top.saturating_sub(s0 + len).min(HALO);
     let window = if window <= 4 * n_touch { window } else { 0 };
     let reach = s0 + len + window;
-    acc.clear();
+    zero_sums(acc, reach - s0);
     for bucket in far.iter_mut() {
         bucket.clear();
     }
-    acc.resize(reach - s0, PairOut::default());
-    // b. The touching pairs, LANES at a time, in list order.
+    // b. The touching pairs, LANES at a time, in list order; meanwhile, ask for the wall
+    // springs that c. reads, sphere by sphere as the pairs go up the chunk (their loads,
+    // waited on, took nearly a tenth of the pass).
     let mut batch = PairBatch::default();
     let mut res = PairResult::default();
+    let mut walls_asked = 0;
     for group in touching[..n_touch].chunks(LANES) {
+        if nw > 0 {
+            let upto = (group[group.len() - 1].sphere as usize + 1).min(len);
+            for k in walls_asked..upto {
+                if mask[s0 + k] != 0 {
+                    prefetch(&wh[k * nw]);
+                }
+            }
+            walls_asked = walls_asked.max(upto);
+        }
         // A short last group repeats its last pair in the spare lanes.
         let picked: [lanes::Lane; LANES] = std::array::from_fn(|l| {
             let Touch { pair: q, sphere: k } = group[l.min(group.len() - 1)];
