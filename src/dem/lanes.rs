@@ -242,11 +242,10 @@ unsafe fn select_near_avx512(
             gi[l] = load(&geo[s0 + own[e + l] as usize]);
             gj[l] = load(&geo[j]);
             super::pipeline::prefetch(&kin[j]);
+            // And its spring, which the evaluation gathers (its load, waited on, took a
+            // third of the fill).
+            super::pipeline::prefetch(&hist[pairs[e + l].pair() as usize]);
         }
-        // The springs the evaluation gathers next: the group's pairs lie in a short run of
-        // the list, from its first to its last.
-        super::pipeline::prefetch(&hist[pairs[e].pair() as usize]);
-        super::pipeline::prefetch(&hist[pairs[e + LANES - 1].pair() as usize]);
         let [xi, yi, zi, ri] = transpose_8x4(gi);
         let [xj, yj, zj, rj] = transpose_8x4(gj);
         let (dx, dy, dz) = (
