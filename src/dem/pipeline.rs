@@ -1258,6 +1258,7 @@ fn finish_group(inp: &BodyInputs, m: &mut BodiesMut, sums: &Sums) -> BodyFlag {
     for k in 0..m.x.len() {
         let i = m.body0 + k;
         let s0 = inp.first[i] as usize;
+        let single = inp.count[i] == 1;
         let mut fb = Vector::zeros();
         let mut tb = Vector::zeros();
         for sidx in s0..s0 + inp.count[i] as usize {
@@ -1281,7 +1282,13 @@ fn finish_group(inp: &BodyInputs, m: &mut BodiesMut, sums: &Sums) -> BodyFlag {
                 far += 1;
             }
             fb += fs;
-            tb += ts + m.pa[sidx - m.sphere0].cross(&fs);
+            if single {
+                // Its arm is zero: the cross product would add zeros (the same bits, but
+                // one more array to stream through).
+                tb += ts;
+            } else {
+                tb += ts + m.pa[sidx - m.sphere0].cross(&fs);
+            }
         }
         // A plain sphere moved with the pass has its velocity in its record (see
         // [`kick_drift_plain`]).
