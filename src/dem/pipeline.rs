@@ -181,10 +181,10 @@ pub struct Pipeline {
     /// The flags of a drift done with the last contact pass, for the next step to raise
     /// (None: the next step drifts on its own).
     pending_drift: Option<DriftFlags>,
-    /// Whether a drift done with the contact pass left the world's copies of the plain
-    /// spheres' positions and velocities behind their records (see
-    /// [`Pipeline::sync_plain`]).
-    plain_stale: bool,
+    /// Whether a drift done with the contact pass left the world's copies of the spheres'
+    /// centres and of the plain spheres' motion behind their records (see
+    /// [`Pipeline::sync_world`]).
+    world_behind: bool,
     /// Largest sphere displacement since the last list build, measured by the last drift
     /// (None: measure it again).
     max_displacement: Option<Real>,
@@ -242,7 +242,7 @@ impl Pipeline {
             geo_next: Vec::new(),
             kin_next: Vec::new(),
             pending_drift: None,
-            plain_stale: false,
+            world_behind: false,
             max_displacement: None,
             max_step: None,
             stats: EngineStats::default(),
@@ -272,17 +272,17 @@ impl Pipeline {
             Ok(())
         });
         // The world whole again, also where a step failed.
-        self.sync_plain(world);
+        self.sync_world(world);
         r
     }
 
-    /// Writes the world's copies of the plain spheres' positions and velocities (the
-    /// body's centre, velocity and angular velocity, the sphere's centre) from their
-    /// records, where the last passes moved them without (see [`kick_drift_plain`]); the
-    /// same values, so the same bits. Before anything reads them: a step that does not
-    /// drift with its pass, a list build, the end of [`Pipeline::run`].
-    fn sync_plain(&mut self, world: &mut World) {
-        if !std::mem::take(&mut self.plain_stale) {
+    /// Writes the world's copies of what the drifts fused with the contact pass left in
+    /// the records alone: every sphere's centre, and a plain sphere's centre, velocity and
+    /// angular velocity as its body's (see [`kick_drift_plain`]); the same values, so the
+    /// same bits. Before anything reads them: a step that does not drift with its pass, a
+    /// list build, the end of [`Pipeline::run`].
+    fn sync_world(&mut self, world: &mut World) {
+        if !std::mem::take(&mut self.world_behind) {
             return;
         }
         let World {
@@ -290,6 +290,9 @@ impl Pipeline {
             spheres: s,
             ..
         } = world;
+        for (p, g) in s.position.iter_mut().zip(&self.geo) {
+            *p = g.x;
+        }
         for i in 0..b.len() {
             if b.isotropic[i] && b.sphere_count[i] == 1 {
                 let g = b.first_sphere[i] as usize;
@@ -297,7 +300,6 @@ impl Pipeline {
                 b.position[i] = geo.x;
                 b.velocity[i] = kin.v;
                 b.angular_velocity[i] = kin.w;
-                s.position[g] = geo.x;
             }
         }
     }
@@ -403,7 +405,7 @@ impl Pipeline {
     /// bodies (a body's spheres are contiguous, so each chunk owns a range of spheres).
     /// Raises the blow-up flags of the drift.
     fn kick_drift(&mut self, world: &mut World, dt: Real) -> Result<(), BlowUp> {
-        debug_assert!(!self.plain_stale, "a drift from a world left behind");
+        debug_assert!(!self.world_behind, "a drift from a world left behind");
         let split = self.min_split(world);
         let chunk = body_chunk(world);
         let (nb, n) = (world.bodies.len(), world.spheres.len());
@@ -499,13 +501,13 @@ impl Pipeline {
         if !(drift && moved.is_some()) {
             // This pass reads the world's positions or velocities, or moves the plain
             // spheres the slow way.
-            self.sync_plain(world);
+            self.sync_world(world);
         }
         if world
             .contacts
             .needs_rebuild(&world.spheres, &world.walls, skin, moved)
         {
-            self.sync_plain(world);
+            self.sync_world(world);
             let t = tick(self.profile);
             world
                 .contacts
@@ -749,7 +751,7 @@ impl Pipeline {
         if drift {
             std::mem::swap(&mut self.geo, &mut self.geo_next);
             std::mem::swap(&mut self.kin, &mut self.kin_next);
-            self.plain_stale = true;
+            self.world_behind = true;
             let mut body_flags = body_flags;
             body_flags.sort_by_key(|&(c, _)| c);
             let flags = DriftFlags::merge(body_flags.iter().map(|(_, f)| f));
@@ -1132,7 +1134,11 @@ fn place_spheres(inp: &BodyInputs, m: &mut BodiesMut, k: usize, flag: &mut BodyF
                 max_step2 = max_step2.max((px - m.px[t]).norm_squared());
             }
             m.pa[t] = arm;
-            m.px[t] = px;
+            if measure {
+                // A drift fused with the contact pass leaves the world's copy of the
+                // centre to [`Pipeline::sync_world`].
+                m.px[t] = px;
+            }
             m.pg[t] = Geo {
                 x: px,
                 r: inp.radius[g],
@@ -1195,7 +1201,7 @@ fn raise(
 /// has just read (its centre is its body's: the arm is zero), and go only to the records
 /// of the next step: the world's copies (`bodies.position`, `velocity`,
 /// `angular_velocity`, `spheres.position`) are left behind until
-/// [`Pipeline::sync_plain`] writes them, which halves the arrays the step streams through
+/// [`Pipeline::sync_world`] writes them, which halves the arrays the step streams through
 /// for a plain sphere.
 #[inline(always)]
 fn kick_drift_plain(

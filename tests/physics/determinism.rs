@@ -93,12 +93,19 @@ fn assert_same_bodies(a: &World, b: &World) {
 /// The scene poured from `seed`, stepped `STEPS` times on `threads` threads, with the
 /// parallel passes split even though the world is small (`split`), or not.
 fn run(seed: u64, threads: usize, split: bool) -> World {
-    run_with(seed, threads, split, NEAR_MARGIN).0
+    run_with(seed, threads, split, NEAR_MARGIN, None).0
 }
 
-/// [`run`] with the given near-list margin (a fraction of the skin); also returns how many
-/// contact passes took the near lists anew.
-fn run_with(seed: u64, threads: usize, split: bool, near_margin: Real) -> (World, u64) {
+/// [`run`] with the given near-list margin (a fraction of the skin), and (`one_by_one`)
+/// that many steps one per call instead; also returns how many contact passes took the
+/// near lists anew.
+fn run_with(
+    seed: u64,
+    threads: usize,
+    split: bool,
+    near_margin: Real,
+    one_by_one: Option<u64>,
+) -> (World, u64) {
     let mut world = World::new(WorldParams::default());
     let grain = world
         .add_material(material("resin", 1.0e7, 0.5, 0.5))
@@ -125,15 +132,22 @@ fn run_with(seed: u64, threads: usize, split: bool, near_margin: Real) -> (World
     pipeline.serial_below = if split { 0 } else { usize::MAX };
     pipeline.near_margin = near_margin;
     assert_eq!(pipeline.threads(), threads);
-    pipeline.run(&mut world, STEPS).expect("no blow-up");
+    match one_by_one {
+        Some(steps) => {
+            for _ in 0..steps {
+                pipeline.step(&mut world).expect("no blow-up");
+            }
+        }
+        None => pipeline.run(&mut world, STEPS).expect("no blow-up"),
+    }
     (world, pipeline.stats.near_renewals)
 }
 
 #[test]
 fn near_lists_change_no_bit() {
     // The pour falls at 0.8 m/s: its near lists last a step or two.
-    let (near, renewals) = run_with(5, 2, true, NEAR_MARGIN);
-    let (whole, every) = run_with(5, 2, true, 0.0);
+    let (near, renewals) = run_with(5, 2, true, NEAR_MARGIN, None);
+    let (whole, every) = run_with(5, 2, true, 0.0, None);
     assert_eq!(every, STEPS + 1, "no margin: the whole list at every pass");
     assert!(renewals < STEPS, "the pour's near lists never held");
     assert_eq!(
@@ -169,6 +183,10 @@ fn same_seed_gives_bitwise_identical_states_on_any_number_of_threads() {
     let again = run(5, 2, true);
     let serial = run(5, 2, false);
     let other = run(6, 2, true);
+    // Within a run the drifts leave the world's sphere centres (and a plain sphere's
+    // motion) to be written before anything reads them: one step per call must end the
+    // same, clumps' sphere centres included.
+    let (stepped, _) = run_with(5, 2, true, NEAR_MARGIN, Some(STEPS));
     println!(
         "determinism: {} bodies, {} spheres, {} touching pairs and {} wall contacts after {STEPS} \
          steps; hashes {:016x} {:016x} {:016x}, other seed {:016x}",
@@ -194,7 +212,17 @@ fn same_seed_gives_bitwise_identical_states_on_any_number_of_threads() {
         serial.state_hash(),
         "2 threads, split vs on the calling thread"
     );
-    for (a, b) in [(&one, &two), (&two, &again), (&two, &serial)] {
+    assert_eq!(
+        two.state_hash(),
+        stepped.state_hash(),
+        "one run vs one step per call"
+    );
+    for (a, b) in [
+        (&one, &two),
+        (&two, &again),
+        (&two, &serial),
+        (&two, &stepped),
+    ] {
         assert_same_bodies(a, b);
     }
     assert_ne!(
