@@ -135,12 +135,26 @@ fn note_change(e: &mut Near, touch: bool, flags: &mut [bool], hist: &mut [Vector
     }
 }
 
-/// Tests the pairs of a chunk's near lists (`pairs`, in list order; `own[e]`, the lower
-/// sphere of pair `e`, is sphere `s0 + own[e]`) and writes the touching ones, in list order,
-/// to the front of `touching` (at least as long as `pairs`); returns how many touch. A pair
-/// whose outcome changed has its tag and its flag in `flags` set, and its spring in `hist`
-/// cleared when it came apart. It asks early for each partner's kinematics in `kin`, which
-/// the pairs' evaluation reads next.
+/// What [`select_near`] reads and changes: the spheres' records, a chunk's near lists
+/// (`pairs`, in list order; `own[e]`, the lower sphere of pair `e`, is sphere `s0 + own[e]`),
+/// where the touching pairs go (`touching`, at least as long as `pairs`), and the chunk's
+/// pieces of the pairs' flags and springs.
+pub(crate) struct NearSelection<'a> {
+    pub geo: &'a [Geo],
+    pub kin: &'a [Kin],
+    pub s0: usize,
+    pub pairs: &'a mut [Near],
+    pub own: &'a [u32],
+    pub touching: &'a mut [Touch],
+    pub flags: &'a mut [bool],
+    pub hist: &'a mut [Vector],
+}
+
+/// Tests the pairs of a chunk's near lists and writes the touching ones, in list order, to
+/// the front of `touching`; returns how many touch (see [`NearSelection`]). A pair whose
+/// outcome changed has its tag and its flag in `flags` set, and its spring in `hist`
+/// cleared when it came apart. It asks early for each partner's kinematics in `kin` and
+/// each pair's spring, which the pairs' evaluation reads next.
 ///
 /// On a CPU with AVX-512 it tests eight pairs at once (eight records of each side
 /// transposed in registers, as [`fill`] does; the touching ones compressed into one
@@ -150,46 +164,34 @@ fn note_change(e: &mut Near, touch: bool, flags: &mut [bool], hist: &mut [Vector
 ///
 /// Panics if an index is out of range of its slice, or `touching` is shorter than `pairs`
 /// (an internal error: the pass builds the near lists from its own list).
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn select_near(
-    geo: &[Geo],
-    kin: &[Kin],
-    s0: usize,
-    pairs: &mut [Near],
-    own: &[u32],
-    touching: &mut [Touch],
-    flags: &mut [bool],
-    hist: &mut [Vector],
-) -> usize {
+pub(crate) fn select_near(sel: NearSelection) -> usize {
     assert!(
-        own.len() == pairs.len() && touching.len() >= pairs.len(),
+        sel.own.len() == sel.pairs.len() && sel.touching.len() >= sel.pairs.len(),
         "near lists out of shape"
     );
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx512f") {
             // SAFETY: the CPU has AVX-512F; the slices' lengths were checked above.
-            return unsafe { select_near_avx512(geo, kin, s0, pairs, own, touching, flags, hist) };
+            return unsafe { select_near_avx512(sel) };
         }
     }
-    select_near_fields(geo, kin, s0, pairs, own, touching, 0, 0, flags, hist)
+    select_near_fields(sel, 0, 0)
 }
 
 /// [`select_near`] one pair at a time, from pair `from` on, after `n_touch` touching ones;
 /// returns the number of touching pairs.
-#[allow(clippy::too_many_arguments)]
-fn select_near_fields(
-    geo: &[Geo],
-    kin: &[Kin],
-    s0: usize,
-    pairs: &mut [Near],
-    own: &[u32],
-    touching: &mut [Touch],
-    from: usize,
-    mut n_touch: usize,
-    flags: &mut [bool],
-    hist: &mut [Vector],
-) -> usize {
+fn select_near_fields(sel: NearSelection, from: usize, mut n_touch: usize) -> usize {
+    let NearSelection {
+        geo,
+        kin,
+        s0,
+        pairs,
+        own,
+        touching,
+        flags,
+        hist,
+    } = sel;
     let last = pairs.len().saturating_sub(1);
     for e in from..pairs.len() {
         let (k, j) = (own[e], pairs[e].partner as usize);
@@ -215,18 +217,18 @@ fn select_near_fields(
 /// long.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn select_near_avx512(
-    geo: &[Geo],
-    kin: &[Kin],
-    s0: usize,
-    pairs: &mut [Near],
-    own: &[u32],
-    touching: &mut [Touch],
-    flags: &mut [bool],
-    hist: &mut [Vector],
-) -> usize {
+unsafe fn select_near_avx512(sel: NearSelection) -> usize {
     use std::arch::x86_64::*;
+    let NearSelection {
+        geo,
+        kin,
+        s0,
+        pairs,
+        own,
+        touching,
+        flags,
+        hist,
+    } = sel;
     let n = pairs.len();
     let mut n_touch = 0;
     let mut e = 0;
@@ -292,7 +294,17 @@ unsafe fn select_near_avx512(
         }
         e += LANES;
     }
-    select_near_fields(geo, kin, s0, pairs, own, touching, e, n_touch, flags, hist)
+    let rest = NearSelection {
+        geo,
+        kin,
+        s0,
+        pairs,
+        own,
+        touching,
+        flags,
+        hist,
+    };
+    select_near_fields(rest, e, n_touch)
 }
 
 /// One lane of a batch: sphere `i`, sphere `j` (`j`'s centre minus `i`'s is the pair's
@@ -686,27 +698,29 @@ mod tests {
             let (mut h_fast, mut h_slow) = (hist.clone(), hist.clone());
             let mut t_fast = vec![Touch::default(); len];
             let mut t_slow = vec![Touch::default(); len];
-            let fast = select_near(
-                &geo,
-                &kin,
+            let fast = select_near(NearSelection {
+                geo: &geo,
+                kin: &kin,
                 s0,
-                &mut p_fast,
-                &own,
-                &mut t_fast,
-                &mut f_fast,
-                &mut h_fast,
-            );
+                pairs: &mut p_fast,
+                own: &own,
+                touching: &mut t_fast,
+                flags: &mut f_fast,
+                hist: &mut h_fast,
+            });
             let slow = select_near_fields(
-                &geo,
-                &kin,
-                s0,
-                &mut p_slow,
-                &own,
-                &mut t_slow,
+                NearSelection {
+                    geo: &geo,
+                    kin: &kin,
+                    s0,
+                    pairs: &mut p_slow,
+                    own: &own,
+                    touching: &mut t_slow,
+                    flags: &mut f_slow,
+                    hist: &mut h_slow,
+                },
                 0,
                 0,
-                &mut f_slow,
-                &mut h_slow,
             );
             assert_eq!(fast, slow, "{len} pairs: touching count");
             assert_eq!(t_fast[..fast], t_slow[..slow], "{len} pairs: touching");

@@ -1924,16 +1924,16 @@ fn contact_chunk(
         near.own.truncate(n_near);
         n_touch
     } else {
-        lanes::select_near(
+        lanes::select_near(lanes::NearSelection {
             geo,
             kin,
             s0,
-            &mut near.pairs,
-            &near.own,
+            pairs: &mut near.pairs,
+            own: &near.own,
             touching,
             flags,
             hist,
-        )
+        })
     };
     // The chunk's sums: its own spheres, then the window above them that its
     // pairs reach, up to HALO, when the window is not much larger than the number

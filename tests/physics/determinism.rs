@@ -158,8 +158,15 @@ fn near_lists_change_no_bit() {
     assert_same_bodies(&near, &whole);
     // The bed's gas moves at up to 0.2 m/s a component: its near lists last several steps.
     let steps = 1500;
-    let (bed, bed_renewals) = layered_bed_with(2, steps, false, FAR_BLOCKS, NEAR_MARGIN);
-    let (whole_bed, _) = layered_bed_with(2, steps, false, FAR_BLOCKS, 0.0);
+    let (bed, bed_renewals) = layered_bed_in(
+        WorldParams::default(),
+        2,
+        steps,
+        false,
+        FAR_BLOCKS,
+        NEAR_MARGIN,
+    );
+    let (whole_bed, _) = layered_bed_in(WorldParams::default(), 2, steps, false, FAR_BLOCKS, 0.0);
     println!(
         "near lists taken anew {renewals} times in {STEPS} steps of the pour, \
          {bed_renewals} in {steps} of the bed"
@@ -278,29 +285,19 @@ fn near_lists_see_a_body_moved_by_hand() {
 /// one `run` or (`one_by_one`) one step per call, the far shares in at most `far_blocks`
 /// blocks.
 fn layered_bed(threads: usize, steps: u64, one_by_one: bool, far_blocks: usize) -> World {
-    layered_bed_with(threads, steps, one_by_one, far_blocks, NEAR_MARGIN).0
-}
-
-/// [`layered_bed`] with the given near-list margin (a fraction of the skin); also returns
-/// how many contact passes took the near lists anew.
-fn layered_bed_with(
-    threads: usize,
-    steps: u64,
-    one_by_one: bool,
-    far_blocks: usize,
-    near_margin: Real,
-) -> (World, u64) {
     layered_bed_in(
         WorldParams::default(),
         threads,
         steps,
         one_by_one,
         far_blocks,
-        near_margin,
+        NEAR_MARGIN,
     )
+    .0
 }
 
-/// [`layered_bed_with`] in a world of the given parameters.
+/// [`layered_bed`] in a world of the given parameters, with the given near-list margin (a
+/// fraction of the skin); also returns how many contact passes took the near lists anew.
 fn layered_bed_in(
     params: WorldParams,
     threads: usize,
