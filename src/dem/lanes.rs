@@ -182,30 +182,21 @@ pub(crate) fn select_near(sel: NearSelection) -> usize {
 /// [`select_near`] one pair at a time, from pair `from` on, after `n_touch` touching ones;
 /// returns the number of touching pairs.
 fn select_near_fields(sel: NearSelection, from: usize, mut n_touch: usize) -> usize {
-    let NearSelection {
-        geo,
-        kin,
-        s0,
-        pairs,
-        own,
-        touching,
-        flags,
-        hist,
-    } = sel;
+    let (geo, pairs) = (sel.geo, sel.pairs);
     let last = pairs.len().saturating_sub(1);
     for e in from..pairs.len() {
-        let (k, j) = (own[e], pairs[e].partner as usize);
-        super::pipeline::prefetch(&kin[j]);
+        let (k, j) = (sel.own[e], pairs[e].partner as usize);
+        super::pipeline::prefetch(&sel.kin[j]);
         super::pipeline::prefetch(&geo[pairs[(e + 16).min(last)].partner as usize]);
-        let (gi, gj) = (&geo[s0 + k as usize], &geo[j]);
+        let (gi, gj) = (&geo[sel.s0 + k as usize], &geo[j]);
         let rs = gi.r + gj.r;
         let touch = (gj.x - gi.x).norm_squared() < rs * rs;
-        touching[n_touch] = Touch {
+        sel.touching[n_touch] = Touch {
             pair: pairs[e].pair(),
             sphere: k,
         };
         n_touch += touch as usize;
-        note_change(&mut pairs[e], touch, flags, hist);
+        note_change(&mut pairs[e], touch, sel.flags, sel.hist);
     }
     n_touch
 }
@@ -219,17 +210,8 @@ fn select_near_fields(sel: NearSelection, from: usize, mut n_touch: usize) -> us
 #[target_feature(enable = "avx512f")]
 unsafe fn select_near_avx512(sel: NearSelection) -> usize {
     use std::arch::x86_64::*;
-    let NearSelection {
-        geo,
-        kin,
-        s0,
-        pairs,
-        own,
-        touching,
-        flags,
-        hist,
-    } = sel;
-    let n = pairs.len();
+    let (geo, kin, s0, own) = (sel.geo, sel.kin, sel.s0, sel.own);
+    let n = sel.pairs.len();
     let mut n_touch = 0;
     let mut e = 0;
     let load = |g: &Geo| {
@@ -240,13 +222,13 @@ unsafe fn select_near_avx512(sel: NearSelection) -> usize {
         let mut gi = [_mm256_setzero_pd(); LANES];
         let mut gj = [_mm256_setzero_pd(); LANES];
         for l in 0..LANES {
-            let j = pairs[e + l].partner as usize;
+            let j = sel.pairs[e + l].partner as usize;
             gi[l] = load(&geo[s0 + own[e + l] as usize]);
             gj[l] = load(&geo[j]);
             super::pipeline::prefetch(&kin[j]);
             // And its spring, which the evaluation gathers (its load, waited on, took a
             // third of the fill).
-            super::pipeline::prefetch(&hist[pairs[e + l].pair() as usize]);
+            super::pipeline::prefetch(&sel.hist[sel.pairs[e + l].pair() as usize]);
         }
         let [xi, yi, zi, ri] = transpose_8x4(gi);
         let [xj, yj, zj, rj] = transpose_8x4(gj);
@@ -265,7 +247,7 @@ unsafe fn select_near_avx512(sel: NearSelection) -> usize {
         // 64 bytes, index in the low half of each 64-bit lane (little-endian), tag on top.
         let (entries, spheres) = unsafe {
             (
-                _mm512_loadu_si512(pairs.as_ptr().add(e).cast()),
+                _mm512_loadu_si512(sel.pairs.as_ptr().add(e).cast()),
                 _mm256_loadu_si256(own.as_ptr().add(e).cast()),
             )
         };
@@ -278,10 +260,10 @@ unsafe fn select_near_avx512(sel: NearSelection) -> usize {
         // The touching lanes packed to the front, stored whole (a `Touch` is the index in
         // the low half and the sphere in the high half of a 64-bit lane); the lanes past
         // them are overwritten by the next store or lie past the count.
-        // SAFETY: `n_touch <= e` and `e + LANES <= n <= touching.len()`.
+        // SAFETY: `n_touch <= e` and `e + LANES <= n <= sel.touching.len()`.
         unsafe {
             _mm512_storeu_si512(
-                touching.as_mut_ptr().add(n_touch).cast(),
+                sel.touching.as_mut_ptr().add(n_touch).cast(),
                 _mm512_maskz_compress_epi64(touch, packed),
             );
         }
@@ -290,21 +272,16 @@ unsafe fn select_near_avx512(sel: NearSelection) -> usize {
         while changed != 0 {
             let l = changed.trailing_zeros() as usize;
             changed &= changed - 1;
-            note_change(&mut pairs[e + l], touch >> l & 1 != 0, flags, hist);
+            note_change(
+                &mut sel.pairs[e + l],
+                touch >> l & 1 != 0,
+                sel.flags,
+                sel.hist,
+            );
         }
         e += LANES;
     }
-    let rest = NearSelection {
-        geo,
-        kin,
-        s0,
-        pairs,
-        own,
-        touching,
-        flags,
-        hist,
-    };
-    select_near_fields(rest, e, n_touch)
+    select_near_fields(sel, e, n_touch)
 }
 
 /// One lane of a batch: sphere `i`, sphere `j` (`j`'s centre minus `i`'s is the pair's
