@@ -271,8 +271,12 @@ impl Pipeline {
             }
             Ok(())
         });
-        // The world whole again, also where a step failed.
+        // The world whole again, also where a step failed (whose forces may then be an
+        // earlier step's: the plain spheres' are not stored by a step that drifts on).
         self.sync_world(world);
+        if r.is_err() {
+            world.forces_current = false;
+        }
         r
     }
 
@@ -1309,11 +1313,16 @@ fn finish_group(inp: &BodyInputs, m: &mut BodiesMut, sums: &Sums) -> BodyFlag {
             fb -= v * (visc * inp.mass[i]);
             tb -= m.l[k] * visc;
         }
+        if fused_plain {
+            // Its force and torque go straight into its kicks; the world's are written by
+            // the step that ends the run (one without a drift), so they are not stored
+            // here (stores to lines not in cache).
+            kick_drift_plain(inp, m, k, s0, fb, tb, &mut flag);
+            continue;
+        }
         m.f[k] = fb;
         m.t[k] = tb;
-        if fused_plain {
-            kick_drift_plain(inp, m, k, s0, fb, tb, &mut flag);
-        } else if kick {
+        if kick {
             m.v[k] += fb * (half * inp.inv_mass[i]);
             m.l[k] += tb * half;
             if drift {

@@ -70,7 +70,9 @@ fn add_container(world: &mut World, floor: MaterialId, side: MaterialId, radius:
 }
 
 /// The bodies of `a` and `b` are bitwise in the same state (the hash aside): positions,
-/// velocities, orientations, angular momenta and velocities, and their spheres' centres.
+/// velocities, orientations, angular momenta and velocities, their spheres' centres, and
+/// the forces and torques of the last step (which a step within a run that goes on with
+/// the next drift does not store for a plain sphere: the run's last step does).
 fn assert_same_bodies(a: &World, b: &World) {
     assert!(
         a.spheres.position == b.spheres.position,
@@ -88,6 +90,8 @@ fn assert_same_bodies(a: &World, b: &World) {
         a.angular_velocity == b.angular_velocity,
         "angular velocities differ"
     );
+    assert!(a.force == b.force, "forces differ");
+    assert!(a.torque == b.torque, "torques differ");
 }
 
 /// The scene poured from `seed`, stepped `STEPS` times on `threads` threads, with the
