@@ -186,8 +186,14 @@ pub struct Pipeline {
     /// [`Pipeline::sync_world`]).
     world_behind: bool,
     /// Largest sphere displacement since the last list build, measured by the last drift
-    /// (None: measure it again).
+    /// or (see [`Pipeline::displacement_bound`]) bounded (None: measure it again).
     max_displacement: Option<Real>,
+    /// Whether [`Pipeline::max_displacement`] is only a bound: the last measured
+    /// displacement plus the largest step of each drift done with a contact pass since
+    /// then, which measure nothing (reading every sphere's place at the last build was a
+    /// stream of its own in their pass). A bound that would have the list rebuilt is
+    /// measured first: the list is rebuilt at the same steps as when every drift measures.
+    displacement_bound: bool,
     /// Largest sphere step of the last drift (None: unknown, so the contact pass tests the
     /// whole list again).
     max_step: Option<Real>,
@@ -244,6 +250,7 @@ impl Pipeline {
             pending_drift: None,
             world_behind: false,
             max_displacement: None,
+            displacement_bound: false,
             max_step: None,
             stats: EngineStats::default(),
             profile: false,
@@ -499,18 +506,34 @@ impl Pipeline {
         let dt = world.dt();
         let skin = world.skin();
         let drift = drift && kick;
-        // The drift measured the displacements; a force evaluation outside a step measures.
+        // The drift measured the displacements, or bounded them (a drift done with the
+        // last pass); a force evaluation outside a step measures.
         let (moved, stepped) = (self.max_displacement.take(), self.max_step.take());
-        let (moved, stepped) = if kick { (moved, stepped) } else { (None, None) };
+        let (mut moved, stepped) = if kick { (moved, stepped) } else { (None, None) };
+        let bounded = std::mem::take(&mut self.displacement_bound) && moved.is_some();
         if !(drift && moved.is_some()) {
             // This pass reads the world's positions or velocities, or moves the plain
             // spheres the slow way.
             self.sync_world(world);
         }
-        if world
-            .contacts
-            .needs_rebuild(&world.spheres, &world.walls, skin, moved)
+        let n = world.spheres.len();
+        let spheres_listed = world.contacts.ref_position.len() == n;
+        if spheres_listed
+            && (moved.is_none()
+                || bounded
+                    && world
+                        .contacts
+                        .needs_rebuild(&world.spheres, &world.walls, skin, moved))
         {
+            // Measured (as a drift measures it: the same value) where it is unknown, and
+            // where only its bound says the list may be out of date.
+            self.sync_world(world);
+            moved = Some(world.contacts.max_displacement(&world.spheres.position));
+        }
+        let rebuild = world
+            .contacts
+            .needs_rebuild(&world.spheres, &world.walls, skin, moved);
+        if rebuild {
             self.sync_world(world);
             let t = tick(self.profile);
             world
@@ -519,10 +542,11 @@ impl Pipeline {
             self.stats.rebuilds += 1;
             tock(t, &mut self.stats.phases.rebuild);
         }
+        // The largest displacement from the list's places at the start of this pass.
+        let moved = if rebuild { Some(0.0) } else { moved };
         let t_contacts = tick(self.profile);
         let split = self.min_split(world);
         let threads = self.threads();
-        let n = world.spheres.len();
         let nb = world.bodies.len();
         let n_chunks = n.div_ceil(SPHERE_CHUNK);
         // The near lists hold while no sphere can have moved half their margin since they
@@ -665,7 +689,8 @@ impl Pipeline {
                 bodies,
                 spheres,
                 templates,
-                &cs.ref_position,
+                // The drift measures no displacement (see [`Pipeline::displacement_bound`]).
+                &[],
                 &groups,
                 &mut self.geo_next,
                 &mut self.kin_next,
@@ -759,9 +784,16 @@ impl Pipeline {
             let mut body_flags = body_flags;
             body_flags.sort_by_key(|&(c, _)| c);
             let flags = DriftFlags::merge(body_flags.iter().map(|(_, f)| f));
+            // Each sphere moved at most the drift's largest step; the bound takes a
+            // billionth of it and of the skin more for rounding (a step of the centre is
+            // rounded to a few 1e-17 m).
+            let step = flags.max_step2.sqrt();
             let track = world.contacts.ref_position.len() == n;
-            self.max_displacement = track.then_some(flags.max_disp2.sqrt());
-            self.max_step = Some(flags.max_step2.sqrt());
+            self.max_displacement = moved
+                .filter(|_| track)
+                .map(|d| (d + step) * (1.0 + 1e-9) + 1e-9 * skin);
+            self.displacement_bound = true;
+            self.max_step = Some(step);
             self.pending_drift = Some(flags);
         }
 

@@ -34,8 +34,8 @@
 
 use granlab::dem::pipeline::{FAR_BLOCKS, NEAR_MARGIN};
 use granlab::dem::{
-    pour, BodyTemplate, CylinderRegion, Pipeline, PourParams, Shape, Wall, WallShape, World,
-    WorldParams,
+    pour, BodyTemplate, CylinderRegion, EngineStats, Pipeline, PourParams, Shape, Wall, WallShape,
+    World, WorldParams,
 };
 use granlab::dem::{BodyState, MaterialId, SphereSpec};
 use granlab::math::{vector, Real, Vector};
@@ -109,7 +109,7 @@ fn run_with(
     split: bool,
     near_margin: Real,
     one_by_one: Option<u64>,
-) -> (World, u64) {
+) -> (World, EngineStats) {
     let mut world = World::new(WorldParams::default());
     let grain = world
         .add_material(material("resin", 1.0e7, 0.5, 0.5))
@@ -144,7 +144,7 @@ fn run_with(
         }
         None => pipeline.run(&mut world, STEPS).expect("no blow-up"),
     }
-    (world, pipeline.stats.near_renewals)
+    (world, pipeline.stats)
 }
 
 #[test]
@@ -152,6 +152,7 @@ fn near_lists_change_no_bit() {
     // The pour falls at 0.8 m/s: its near lists last a step or two.
     let (near, renewals) = run_with(5, 2, true, NEAR_MARGIN, None);
     let (whole, every) = run_with(5, 2, true, 0.0, None);
+    let (renewals, every) = (renewals.near_renewals, every.near_renewals);
     assert_eq!(every, STEPS + 1, "no margin: the whole list at every pass");
     assert!(renewals < STEPS, "the pour's near lists never held");
     assert_eq!(
@@ -162,7 +163,7 @@ fn near_lists_change_no_bit() {
     assert_same_bodies(&near, &whole);
     // The bed's gas moves at up to 0.2 m/s a component: its near lists last several steps.
     let steps = 1500;
-    let (bed, bed_renewals) = layered_bed_in(
+    let (bed, bed_stats) = layered_bed_in(
         WorldParams::default(),
         2,
         steps,
@@ -171,6 +172,7 @@ fn near_lists_change_no_bit() {
         NEAR_MARGIN,
     );
     let (whole_bed, _) = layered_bed_in(WorldParams::default(), 2, steps, false, FAR_BLOCKS, 0.0);
+    let bed_renewals = bed_stats.near_renewals;
     println!(
         "near lists taken anew {renewals} times in {STEPS} steps of the pour, \
          {bed_renewals} in {steps} of the bed"
@@ -190,14 +192,14 @@ fn near_lists_change_no_bit() {
 #[test]
 fn same_seed_gives_bitwise_identical_states_on_any_number_of_threads() {
     let one = run(5, 1, true);
-    let two = run(5, 2, true);
+    let (two, two_stats) = run_with(5, 2, true, NEAR_MARGIN, None);
     let again = run(5, 2, true);
     let serial = run(5, 2, false);
     let other = run(6, 2, true);
     // Within a run the drifts leave the world's sphere centres (and a plain sphere's
     // motion) to be written before anything reads them: one step per call must end the
     // same, clumps' sphere centres included.
-    let (stepped, _) = run_with(5, 2, true, NEAR_MARGIN, Some(STEPS));
+    let (stepped, stepped_stats) = run_with(5, 2, true, NEAR_MARGIN, Some(STEPS));
     println!(
         "determinism: {} bodies, {} spheres, {} touching pairs and {} wall contacts after {STEPS} \
          steps; hashes {:016x} {:016x} {:016x}, other seed {:016x}",
@@ -227,6 +229,18 @@ fn same_seed_gives_bitwise_identical_states_on_any_number_of_threads() {
         two.state_hash(),
         stepped.state_hash(),
         "one run vs one step per call"
+    );
+    // Within a run the drifts bound the spheres' displacements instead of measuring them;
+    // the list must still be rebuilt at the same steps (as often, here) as when each step
+    // measures them.
+    assert!(
+        two_stats.rebuilds > 3,
+        "too few list builds ({})",
+        two_stats.rebuilds
+    );
+    assert_eq!(
+        two_stats.rebuilds, stepped_stats.rebuilds,
+        "list builds, one run vs one step per call"
     );
     for (a, b) in [
         (&one, &two),
@@ -309,7 +323,7 @@ fn layered_bed_in(
     one_by_one: bool,
     far_blocks: usize,
     near_margin: Real,
-) -> (World, u64) {
+) -> (World, EngineStats) {
     let mut world = World::new(params);
     let grain = world
         .add_material(material("resin", 1.0e7, 0.5, 0.5))
@@ -360,7 +374,7 @@ fn layered_bed_in(
     } else {
         pipeline.run(&mut world, steps).expect("no blow-up");
     }
-    (world, pipeline.stats.near_renewals)
+    (world, pipeline.stats)
 }
 
 #[test]
@@ -440,17 +454,20 @@ fn a_damped_bed_steps_to_the_same_bits_by_one_run_and_one_step_per_call() {
             FAR_BLOCKS,
             NEAR_MARGIN,
         )
-        .0
     };
-    let stepped = run(2, true);
+    let (stepped, stepped_stats) = run(2, true);
     for threads in [1, 2] {
-        let whole = run(threads, false);
+        let (whole, whole_stats) = run(threads, false);
         assert_eq!(
             whole.state_hash(),
             stepped.state_hash(),
             "one run on {threads} threads vs one step per call"
         );
         assert_same_bodies(&whole, &stepped);
+        assert_eq!(
+            whole_stats.rebuilds, stepped_stats.rebuilds,
+            "list builds, one run on {threads} threads vs one step per call"
+        );
     }
     let undamped = layered_bed(2, steps, true, FAR_BLOCKS);
     assert_ne!(
