@@ -23,7 +23,9 @@
 //! kept in wider blocks than one per chunk (as in a world of many chunks), must end
 //! bitwise the same; so must the bed with viscous damping and frequent energy checks, by
 //! one `run` and one step per call (within a run a plain sphere's drift writes only its
-//! records, and the world's copies catch up before anything reads them).
+//! records, and the world's copies catch up before anything reads them). A run bounds the
+//! spheres' displacements since the list build by the steps of its drifts, where one step
+//! per call measures them: both must build the list as often.
 //!
 //! The contact pass tests only the near lists (the listed pairs that were within a small
 //! margin when it last tested the whole list) while no sphere can have moved half that
@@ -101,8 +103,8 @@ fn run(seed: u64, threads: usize, split: bool) -> World {
 }
 
 /// [`run`] with the given near-list margin (a fraction of the skin), and (`one_by_one`)
-/// that many steps one per call instead; also returns how many contact passes took the
-/// near lists anew.
+/// that many steps one per call instead; also returns the pipeline's counters (how many
+/// contact passes took the near lists anew, how many list builds).
 fn run_with(
     seed: u64,
     threads: usize,
@@ -315,7 +317,7 @@ fn layered_bed(threads: usize, steps: u64, one_by_one: bool, far_blocks: usize) 
 }
 
 /// [`layered_bed`] in a world of the given parameters, with the given near-list margin (a
-/// fraction of the skin); also returns how many contact passes took the near lists anew.
+/// fraction of the skin); also returns the pipeline's counters.
 fn layered_bed_in(
     params: WorldParams,
     threads: usize,
