@@ -130,7 +130,8 @@ impl ContactSet {
             .map(|((&i, &j), h)| (i, j, h))
     }
 
-    /// Whether the list must be rebuilt before forces are evaluated.
+    /// Whether the list must be rebuilt before forces are evaluated, the spheres having
+    /// moved at most `max_displacement` since the last build (None: unknown, so it must).
     pub(crate) fn needs_rebuild(
         &self,
         spheres: &SphereSet,
@@ -150,9 +151,8 @@ impl ContactSet {
         {
             return true;
         }
-        let max_sphere = match max_displacement {
-            Some(d) => d,
-            None => self.max_displacement(&spheres.position),
+        let Some(max_sphere) = max_displacement else {
+            return true;
         };
         if 2.0 * max_sphere > skin {
             return true;

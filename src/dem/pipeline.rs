@@ -1262,10 +1262,8 @@ fn kick_drift_plain(
     let x = cg.x + step;
     l += t * half;
     let w = l * inv_inertia;
-    if inp.track {
-        flag.max_disp2 = flag.max_disp2.max((x - inp.reference[g]).norm_squared());
-    }
-    // Its step is the body's (to rounding, which the near lists' spare margin covers).
+    // Its displacement since the list build is bounded by the steps, not measured (see
+    // [`Pipeline::displacement_bound`]). Its step is the body's (to rounding, which the near lists' spare margin covers).
     flag.max_step2 = flag.max_step2.max(step.norm_squared());
     m.l[k] = l;
     let s = g - m.sphere0;
