@@ -25,7 +25,7 @@
 //! the energy balance, or that has tethers to pull, ends at its kick as [`Pipeline::step`]
 //! always does, so that the state between calls is always a whole step's.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Mutex, OnceLock, PoisonError, RwLock};
 
 use rayon::prelude::*;
@@ -474,7 +474,8 @@ impl Pipeline {
     /// in [`Pipeline::pending_drift`] for that step to report them).
     ///
     /// On a single thread one sweep takes the spheres' chunks in order; on several, each
-    /// thread takes the next chunk from a shared counter ([`work_in_order`]). For each chunk
+    /// thread takes its own range of chunks in order, and a thread done with its range takes
+    /// over the upper half of the largest range left ([`work_in_order`]). For each chunk
     /// the pass evaluates the listed pairs whose lower sphere is in the chunk, then the
     /// chunk's wall contacts. It selects the touching pairs first and
     /// evaluates them [`LANES`] at a time ([`kernel`]). Each chunk sums the forces and
@@ -604,12 +605,19 @@ impl Pipeline {
         let lowest = lowest_reaching(&world.contacts.chunk_top, n_chunks);
         // On a single thread one sweep takes every chunk in order, and finishes each group
         // of bodies as soon as the chunks giving its spheres shares are done. On several,
-        // the threads take the chunks in order from a shared counter, and the thread that
-        // completes the last chunk a group needs finishes that group (see [`work_in_order`]).
-        // (Cutting the chunks into one range per thread was 9 % faster on spheres-20k on a
-        // quiet host but 5-16 % slower on one that took the virtual CPUs away at times: a
-        // thread held up held up the whole step. One range per chunk, with the groups that
-        // a lower chunk reaches, nearly all, finished after all chunks, lost the cache.)
+        // each thread starts on its own range of chunks (an equal cut) and takes them in
+        // order; one done with its range takes over the upper half of the largest range
+        // left, so a thread held up (on a busy host, a virtual CPU taken away) holds up no
+        // more than half of what it had left. The thread that completes the last chunk a
+        // group needs finishes that group (see [`work_in_order`]). Each thread then keeps
+        // what its chunks write (sums, springs, records, bodies) in its own core's cache,
+        // but for the groups at the cuts: taking the chunks from one shared counter, which
+        // dealt neighbouring chunks to alternate threads, had each group read sums from the
+        // other core's cache, and was 6 % slower on both spheres-20k and z-1000 (medians
+        // of 16 alternating pairs; 12 of 16 faster each). (A fixed cut with no taking over
+        // was 9 % faster than the counter on a quiet host but 5-16 % slower on a busy one.
+        // One range per chunk, with the groups that a lower chunk reaches, nearly all,
+        // finished after all chunks, lost the cache.)
         let in_order = !(split == usize::MAX || threads == 1) && n_chunks > 0;
         self.touching
             .resize_with(if in_order { threads } else { 1 }, Vec::new);
@@ -708,6 +716,7 @@ impl Pipeline {
             if in_order {
                 let state = InOrder::new(
                     &plan,
+                    threads,
                     self.shares.iter_mut().zip(self.far.iter_mut()),
                     hist_pieces.into_iter().zip(flag_pieces).zip(wh_pieces),
                     near_pieces,
@@ -716,8 +725,9 @@ impl Pipeline {
                 let out: Vec<InOrderDone> = self
                     .touching
                     .par_iter_mut()
+                    .enumerate()
                     .with_max_len(1)
-                    .map(|t| work_in_order(&cx, &inputs, &plan, &state, t))
+                    .map(|(part, t)| work_in_order(&cx, &inputs, &plan, &state, part, t))
                     .collect();
                 // The buffers back, one per chunk, whichever chunk each served.
                 let mut bufs = Vec::new();
@@ -1601,8 +1611,9 @@ struct ChunkDone {
 
 /// What the threads of the in-order pass share (see [`work_in_order`]).
 struct InOrder<'s, 'b> {
-    /// The next chunk to take.
-    next: AtomicUsize,
+    /// Per part of the pass, the chunks it has still to take, `front..back` (see
+    /// [`ChunkRange`]).
+    ranges: Vec<AtomicU64>,
     chunks: Vec<Mutex<Option<ChunkWork<'s>>>>,
     done: Vec<OnceLock<ChunkDone>>,
     groups: Vec<Mutex<Option<BodiesMut<'b>>>>,
@@ -1618,9 +1629,10 @@ struct InOrder<'s, 'b> {
 
 impl<'s, 'b> InOrder<'s, 'b> {
     /// The pass over the chunks' buffers `bufs`, their pieces and the groups of bodies
-    /// (one per chunk).
+    /// (one per chunk), in `parts` parts.
     fn new<'a>(
         plan: &SweepPlan,
+        parts: usize,
         bufs: impl Iterator<Item = (&'a mut Vec<PairOut>, &'a mut FarShares)>,
         pieces: impl Iterator<Item = ((&'s mut [Vector], &'s mut [bool]), &'s mut [Vector])>,
         near: impl Iterator<Item = &'s mut NearChunk>,
@@ -1658,7 +1670,7 @@ impl<'s, 'b> InOrder<'s, 'b> {
             }
         }
         InOrder {
-            next: AtomicUsize::new(0),
+            ranges: ChunkRange::cut(n, parts),
             done: (0..n).map(|_| OnceLock::new()).collect(),
             groups: groups.into_iter().map(|g| Mutex::new(Some(g))).collect(),
             waiting: need
@@ -1674,29 +1686,116 @@ impl<'s, 'b> InOrder<'s, 'b> {
     }
 }
 
+/// A part's range of chunks still to take, `front..back`, packed in one atomic word (front
+/// in the low half) so that its owner taking the front and a thief taking the upper half
+/// cannot both take a chunk.
+struct ChunkRange;
+
+impl ChunkRange {
+    /// Chunks `0..n` cut into `parts` ranges of equal length (to one).
+    fn cut(n: usize, parts: usize) -> Vec<AtomicU64> {
+        (0..parts)
+            .map(|t| AtomicU64::new(ChunkRange::pack(t * n / parts, (t + 1) * n / parts)))
+            .collect()
+    }
+
+    fn pack(front: usize, back: usize) -> u64 {
+        front as u64 | (back as u64) << 32
+    }
+
+    fn unpack(r: u64) -> (usize, usize) {
+        ((r & 0xffff_ffff) as usize, (r >> 32) as usize)
+    }
+
+    /// The next chunk for part `part` of `ranges`: the front of its range, or, with its
+    /// range done, the first of the upper half of the largest range left, whose rest
+    /// becomes its range (to take in order, and to be taken over in turn); None when all
+    /// are taken.
+    fn next(ranges: &[AtomicU64], part: usize) -> Option<usize> {
+        let mine = &ranges[part];
+        if let Some(c) = ChunkRange::take_front(mine) {
+            return Some(c);
+        }
+        let (from, to) = ChunkRange::steal(ranges)?;
+        // No other part changes an empty range.
+        mine.store(ChunkRange::pack(from + 1, to), Ordering::Relaxed);
+        Some(from)
+    }
+
+    /// The front chunk of `range`, taken.
+    fn take_front(range: &AtomicU64) -> Option<usize> {
+        let mut r = range.load(Ordering::Relaxed);
+        loop {
+            let (f, b) = ChunkRange::unpack(r);
+            if f >= b {
+                return None;
+            }
+            match range.compare_exchange_weak(
+                r,
+                ChunkRange::pack(f + 1, b),
+                Ordering::Relaxed,
+                Ordering::Relaxed,
+            ) {
+                Ok(_) => return Some(f),
+                Err(now) => r = now,
+            }
+        }
+    }
+
+    /// The upper half of the largest range left of `ranges` (the upper one of two equal),
+    /// taken: `mid..back`.
+    fn steal(ranges: &[AtomicU64]) -> Option<(usize, usize)> {
+        loop {
+            let (mut best, mut left) = (None, 0);
+            for (t, range) in ranges.iter().enumerate() {
+                let r = range.load(Ordering::Relaxed);
+                let (f, b) = ChunkRange::unpack(r);
+                if b > f && b - f >= left {
+                    (best, left) = (Some((t, r)), b - f);
+                }
+            }
+            let (t, r) = best?;
+            let (f, b) = ChunkRange::unpack(r);
+            let mid = f + (b - f) / 2;
+            if ranges[t]
+                .compare_exchange(
+                    r,
+                    ChunkRange::pack(f, mid),
+                    Ordering::Relaxed,
+                    Ordering::Relaxed,
+                )
+                .is_ok()
+            {
+                return Some((mid, b));
+            }
+        }
+    }
+}
+
 /// What a thread of the in-order pass leaves: the flags of the groups it finished, and the
 /// buffers it holds.
 type InOrderDone = (Vec<(usize, BodyFlag)>, Vec<Vec<PairOut>>);
 
-/// One thread's part of the in-order pass (see [`Pipeline::forces`]): it takes the next
-/// chunk and does its contacts, then finishes each group for which that chunk was the last
-/// one needed, while the chunk's sums are in cache. The shares of a group's spheres are
-/// summed in the same order whichever thread finishes it. The window of a chunk that no
-/// group reads any more serves this thread's next chunk, still in cache (its cold buffer is
-/// set aside). Returns the flags of the groups this thread finished, and the buffers it
-/// holds.
+/// Part `part` of the in-order pass, on one thread (see [`Pipeline::forces`]): it takes
+/// the next chunk of its range (or, with its range done, of the upper half of the largest
+/// range left, which becomes its range) and does its contacts, then finishes each group
+/// for which that chunk was the last one needed, while the chunk's sums are in cache. The
+/// shares of a group's spheres are summed in the same order whichever thread finishes it.
+/// The window of a chunk that no group reads any more serves this thread's next chunk,
+/// still in cache (its cold buffer is set aside). Returns the flags of the groups this
+/// thread finished, and the buffers it holds.
 fn work_in_order(
     cx: &ContactInputs,
     inp: &BodyInputs,
     plan: &SweepPlan,
     st: &InOrder,
+    part: usize,
     touching: &mut Vec<Touch>,
 ) -> InOrderDone {
     let mut scratch = FarScratch::default();
     let mut flags = Vec::new();
     let (mut hot, mut cold): (Vec<Vec<PairOut>>, Vec<Vec<PairOut>>) = (Vec::new(), Vec::new());
-    loop {
-        let c = st.next.fetch_add(1, Ordering::Relaxed);
+    while let Some(c) = ChunkRange::next(&st.ranges, part) {
         let Some(slot) = st.chunks.get(c) else {
             break;
         };
@@ -2263,4 +2362,45 @@ fn split_at<'a, T>(mut data: &'a mut [T], offsets: &[usize]) -> Vec<&'a mut [T]>
         data = tail;
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Parts that take the fronts of their ranges and, done, the upper halves of the
+    /// others' take every chunk exactly once, also when more parts than threads run at a
+    /// time (a part may find every range taken before it starts) and when ranges are empty.
+    #[test]
+    fn ranges_deal_every_chunk_once() {
+        for (n, parts) in [(0, 2), (1, 2), (2, 3), (97, 2), (1000, 4), (5000, 9)] {
+            let ranges = ChunkRange::cut(n, parts);
+            let taken: Vec<AtomicUsize> = (0..n).map(|_| AtomicUsize::new(0)).collect();
+            std::thread::scope(|s| {
+                for part in 0..parts {
+                    let (ranges, taken) = (&ranges, &taken);
+                    s.spawn(move || {
+                        while let Some(c) = ChunkRange::next(ranges, part) {
+                            taken[c].fetch_add(1, Ordering::Relaxed);
+                            if c % 7 == 0 {
+                                // A part held up now and then, so that others take over.
+                                std::thread::yield_now();
+                            }
+                        }
+                    });
+                }
+            });
+            for (c, t) in taken.iter().enumerate() {
+                assert_eq!(
+                    t.load(Ordering::Relaxed),
+                    1,
+                    "{n} chunks, {parts} parts: chunk {c}"
+                );
+            }
+            for r in &ranges {
+                let (f, b) = ChunkRange::unpack(r.load(Ordering::Relaxed));
+                assert!(f >= b, "{n} chunks, {parts} parts: a range left");
+            }
+        }
+    }
 }

@@ -14,8 +14,9 @@
 //! random so that few pairs touch at a time (many shares go to the far lists), exercises
 //! the two ways the contact pass finishes bodies: on one thread it sweeps all chunks in
 //! order and finishes (sums, kicks and drifts) each body as soon as its sums are complete,
-//! recycling the windows of finished chunks; on several, the threads take the chunks in
-//! order as they go, and whichever thread completes the last chunk a group of bodies needs
+//! recycling the windows of finished chunks; on several, each thread takes its own range
+//! of chunks in order, and one done with its range takes over the upper half of the
+//! largest range left; whichever thread completes the last chunk a group of bodies needs
 //! finishes that group. Each step but the last of a `run` also does the next step's drift.
 //! The same sums in the same order must come out whichever way: the bed stepped by one
 //! `run` on 1, 2, 3 and 9 threads (more threads than chunks, and than cores: a thread is
