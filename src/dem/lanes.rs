@@ -14,10 +14,53 @@
 //! as in the scalar law), so the batch is bitwise the same either way; a unit test
 //! holds the two to that.
 
+use std::cell::UnsafeCell;
+
 use crate::math::{Real, Vector};
 
 use super::kernel::{PairBatch, LANES};
 use super::material::{MaterialId, MaterialSet};
+
+/// A sphere's record as the threads of one contact pass share it: any thread reads it,
+/// and the thread that finishes its body writes the next step's record over it, in place,
+/// once the pass has no more reads of it to do (see [`Record::put`]). The same layout as
+/// `T`, so a slice of them is the records' own slice.
+#[repr(transparent)]
+pub(crate) struct Record<T>(UnsafeCell<T>);
+
+// SAFETY: a write takes `put`, whose contract orders it after every read of the record
+// by any thread and excludes every other access while it is done; reads alone may be
+// shared.
+unsafe impl<T: Send + Sync> Sync for Record<T> {}
+
+impl<T: Copy> Record<T> {
+    /// The records of `data`, shared (for as long as it is borrowed).
+    pub fn cells(data: &mut [T]) -> &[Record<T>] {
+        // SAFETY: `Record<T>` is `repr(transparent)` over `UnsafeCell<T>`, which has the
+        // layout of `T`; the exclusive borrow makes every access go through the cells.
+        unsafe { &*(data as *mut [T] as *const [Record<T>]) }
+    }
+
+    /// The record.
+    #[inline(always)]
+    pub fn get(&self) -> &T {
+        // SAFETY: no write overlaps a read (`put`'s contract), and a reference from here
+        // is not held across one.
+        unsafe { &*self.0.get() }
+    }
+
+    /// Writes `value` over the record.
+    ///
+    /// # Safety
+    /// No other thread accesses the record until the pass synchronises again, every read
+    /// of it in this pass happened before this write, and no reference from
+    /// [`Record::get`] to it is alive.
+    #[inline(always)]
+    pub unsafe fn put(&self, value: T) {
+        // SAFETY: the caller's contract.
+        unsafe { *self.0.get() = value }
+    }
+}
 
 /// What the contact pass reads of a sphere for every listed pair: its centre and radius.
 #[derive(Clone, Copy, Debug, Default)]
@@ -47,15 +90,6 @@ impl Kin {
             inv_m,
             material: material.0 as u64,
         }
-    }
-
-    /// Sets every field, as [`Kin::new`] makes them, in place.
-    #[inline(always)]
-    pub fn set(&mut self, v: Vector, w: Vector, inv_m: Real, material: MaterialId) {
-        self.v = v;
-        self.w = w;
-        self.inv_m = inv_m;
-        self.material = material.0 as u64;
     }
 
     /// The same sphere with velocity `v` and angular velocity `w`.
@@ -140,8 +174,8 @@ fn note_change(e: &mut Near, touch: bool, flags: &mut [bool], hist: &mut [Vector
 /// where the touching pairs go (`touching`, at least as long as `pairs`), and the chunk's
 /// pieces of the pairs' flags and springs.
 pub(crate) struct NearSelection<'a> {
-    pub geo: &'a [Geo],
-    pub kin: &'a [Kin],
+    pub geo: &'a [Record<Geo>],
+    pub kin: &'a [Record<Kin>],
     pub s0: usize,
     pub pairs: &'a mut [Near],
     pub own: &'a [u32],
@@ -188,7 +222,7 @@ fn select_near_fields(sel: NearSelection, from: usize, mut n_touch: usize) -> us
         let (k, j) = (sel.own[e], pairs[e].partner as usize);
         super::pipeline::prefetch(&sel.kin[j]);
         super::pipeline::prefetch(&geo[pairs[(e + 16).min(last)].partner as usize]);
-        let (gi, gj) = (&geo[sel.s0 + k as usize], &geo[j]);
+        let (gi, gj) = (geo[sel.s0 + k as usize].get(), geo[j].get());
         let rs = gi.r + gj.r;
         let touch = (gj.x - gi.x).norm_squared() < rs * rs;
         sel.touching[n_touch] = Touch {
@@ -223,8 +257,8 @@ unsafe fn select_near_avx512(sel: NearSelection) -> usize {
         let mut gj = [_mm256_setzero_pd(); LANES];
         for l in 0..LANES {
             let j = sel.pairs[e + l].partner as usize;
-            gi[l] = load(&geo[s0 + own[e + l] as usize]);
-            gj[l] = load(&geo[j]);
+            gi[l] = load(geo[s0 + own[e + l] as usize].get());
+            gj[l] = load(geo[j].get());
             super::pipeline::prefetch(&kin[j]);
             // And its spring, which the evaluation gathers (its load, waited on, took a
             // third of the fill).
@@ -295,8 +329,8 @@ pub(crate) type Lane = (u32, u32, u32);
 pub(crate) fn fill(
     b: &mut PairBatch,
     lanes: &[Lane; LANES],
-    geo: &[Geo],
-    kin: &[Kin],
+    geo: &[Record<Geo>],
+    kin: &[Record<Kin>],
     hist: &[Vector],
     mats: &MaterialSet,
 ) {
@@ -326,14 +360,14 @@ pub(crate) fn fill(
 fn fill_fields(
     b: &mut PairBatch,
     lanes: &[Lane; LANES],
-    geo: &[Geo],
-    kin: &[Kin],
+    geo: &[Record<Geo>],
+    kin: &[Record<Kin>],
     hist: &[Vector],
     mats: &MaterialSet,
 ) {
     for (l, &(i, j, h)) in lanes.iter().enumerate() {
         let (i, j, h) = (i as usize, j as usize, h as usize);
-        let (gi, gj, ki, kj) = (&geo[i], &geo[j], &kin[i], &kin[j]);
+        let (gi, gj, ki, kj) = (geo[i].get(), geo[j].get(), kin[i].get(), kin[j].get());
         let h = &hist[h];
         for a in 0..3 {
             b.d[a][l] = gj.x[a] - gi.x[a];
@@ -372,8 +406,8 @@ fn set_coeffs(b: &mut PairBatch, l: usize, mats: &MaterialSet, mi: MaterialId, m
 unsafe fn fill_avx512(
     b: &mut PairBatch,
     lanes: &[Lane; LANES],
-    geo: &[Geo],
-    kin: &[Kin],
+    geo: &[Record<Geo>],
+    kin: &[Record<Kin>],
     hist: &[Vector],
     mats: &MaterialSet,
 ) {
@@ -383,7 +417,8 @@ unsafe fn fill_avx512(
     let hp = hist.as_ptr().cast::<f64>();
     // SAFETY (all the loads below): the indices are in range (the caller's contract), a
     // `Kin` is 8 f64 slots on a 64-byte boundary, a `Geo` 4 and a `Vector` 3, all `repr(C)`
-    // with no padding.
+    // with no padding (a [`Record`] has its value's layout), and no record is written
+    // while it is read ([`Record::put`]'s contract).
     let (kin_i, kin_j, geo_i, geo_j) = unsafe {
         let mut ri = [_mm512_setzero_pd(); LANES];
         let mut rj = [_mm512_setzero_pd(); LANES];
@@ -454,7 +489,7 @@ unsafe fn fill_avx512(
         b.friction = [c.friction; LANES];
     } else {
         for (l, &(i, j, _)) in lanes.iter().enumerate() {
-            let (ki, kj) = (&kin[i as usize], &kin[j as usize]);
+            let (ki, kj) = (kin[i as usize].get(), kin[j as usize].get());
             set_coeffs(b, l, mats, ki.material(), kj.material());
         }
     }
@@ -576,8 +611,8 @@ mod tests {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
         let mut r = |s: Real| (rng.random::<Real>() - 0.5) * s;
         let n = 300;
-        let mut geo = Vec::new();
-        let mut kin = Vec::new();
+        let mut geo: Vec<Geo> = Vec::new();
+        let mut kin: Vec<Kin> = Vec::new();
         let mut hist = Vec::new();
         for k in 0..n {
             geo.push(Geo {
@@ -593,6 +628,7 @@ mod tests {
             ));
             hist.push(Vector::new(r(1e-5), r(1e-5), r(1e-5)));
         }
+        let (geo, kin) = (Record::cells(&mut geo), Record::cells(&mut kin));
         let mut pick = rand_pcg::Pcg64::seed_from_u64(11);
         for batch in 0..200 {
             // Even batches: one material throughout (the broadcast path); odd: mixed.
@@ -604,15 +640,15 @@ mod tests {
                         pick.random_range(0..n) as u32,
                         pick.random_range(0..n) as u32,
                     );
-                    let plain = |k: u32| kin[k as usize].material() == MaterialId(0);
+                    let plain = |k: u32| kin[k as usize].get().material() == MaterialId(0);
                     if batch % 2 == 1 || (plain(lane.0) && plain(lane.1)) {
                         break;
                     }
                 }
             }
             let (mut fast, mut slow) = (PairBatch::default(), PairBatch::default());
-            fill(&mut fast, &lanes, &geo, &kin, &hist, &mats);
-            fill_fields(&mut slow, &lanes, &geo, &kin, &hist, &mats);
+            fill(&mut fast, &lanes, geo, kin, &hist, &mats);
+            fill_fields(&mut slow, &lanes, geo, kin, &hist, &mats);
             assert_eq!(bits(&fast), bits(&slow), "batch {batch}");
         }
     }
@@ -648,7 +684,8 @@ mod tests {
             r: 0.5,
         };
         geo[70].x.y = Real::NAN;
-        let kin = vec![Kin::default(); n];
+        let mut kin = vec![Kin::default(); n];
+        let (geo, kin) = (Record::cells(&mut geo), Record::cells(&mut kin));
         for len in [0, 5, 8, 13, 64, 1001] {
             let mut pairs = Vec::new();
             let mut own = Vec::new();
@@ -676,8 +713,8 @@ mod tests {
             let mut t_fast = vec![Touch::default(); len];
             let mut t_slow = vec![Touch::default(); len];
             let fast = select_near(NearSelection {
-                geo: &geo,
-                kin: &kin,
+                geo,
+                kin,
                 s0,
                 pairs: &mut p_fast,
                 own: &own,
@@ -687,8 +724,8 @@ mod tests {
             });
             let slow = select_near_fields(
                 NearSelection {
-                    geo: &geo,
-                    kin: &kin,
+                    geo,
+                    kin,
                     s0,
                     pairs: &mut p_slow,
                     own: &own,
@@ -709,7 +746,7 @@ mod tests {
                 .iter()
                 .zip(&own)
                 .filter(|(p, &k)| {
-                    let (gi, gj) = (&geo[s0 + k as usize], &geo[p.partner as usize]);
+                    let (gi, gj) = (geo[s0 + k as usize].get(), geo[p.partner as usize].get());
                     let rs = gi.r + gj.r;
                     (gj.x - gi.x).norm_squared() < rs * rs
                 })

@@ -35,7 +35,7 @@ use crate::math::{Real, Rotation, Vector};
 use super::contact::hertz_mindlin;
 use super::error::BlowUp;
 use super::kernel::{self, PairBatch, PairResult, LANES};
-use super::lanes::{self, Geo, Kin, Near, Touch};
+use super::lanes::{self, Geo, Kin, Near, Record, Touch};
 use super::mass::BodyTemplate;
 use super::material::{MaterialId, MaterialSet};
 use super::neighbor::{split_by_sphere_chunks, NearChunk, NeighborScratch, SPHERE_CHUNK};
@@ -172,12 +172,10 @@ pub struct Pipeline {
     /// the pair's index in the chunk's piece of the list and its lower sphere's in the
     /// chunk.
     touching: Vec<Vec<Touch>>,
-    /// The spheres' records the next contact pass reads.
+    /// The spheres' records the next contact pass reads (a drift fused with the pass
+    /// writes the next step's over them: see [`Pipeline::forces`]).
     geo: Vec<Geo>,
     kin: Vec<Kin>,
-    /// The records a drift fused with the contact pass writes, for the step after it.
-    geo_next: Vec<Geo>,
-    kin_next: Vec<Kin>,
     /// The flags of a drift done with the last contact pass, for the next step to raise
     /// (None: the next step drifts on its own).
     pending_drift: Option<DriftFlags>,
@@ -245,8 +243,6 @@ impl Pipeline {
             touching: Vec::new(),
             geo: Vec::new(),
             kin: Vec::new(),
-            geo_next: Vec::new(),
-            kin_next: Vec::new(),
             pending_drift: None,
             world_behind: false,
             max_displacement: None,
@@ -445,9 +441,7 @@ impl Pipeline {
             templates,
             &contacts.ref_position,
             &offsets,
-            &mut self.geo,
-            &mut self.kin,
-            (&[], &[]),
+            (Record::cells(&mut self.geo), Record::cells(&mut self.kin)),
             (dt, limit),
             moves,
         );
@@ -491,8 +485,13 @@ impl Pipeline {
     /// right after each chunk (handing the window of a chunk whose bodies are all done on to
     /// the next chunk, still in cache), and on several threads the thread that completes the
     /// last chunk a group needs (the other is then at work on the next chunk).
-    /// Every sum is taken in the same order whichever thread does it, and the drift writes
-    /// the records of the next step into a second buffer, so no chunk waits for a drift.
+    /// Every sum is taken in the same order whichever thread does it. The drift writes the
+    /// next step's records over this step's, in place: a sphere's record is read only by
+    /// the chunks that give it shares (a pair's lower sphere is in the chunk, its higher one
+    /// at or above it), which are all done before its group is finished, the ordering its
+    /// sums already need; so no chunk waits for a drift, and the drift writes to lines the
+    /// pass has just read, not to a second buffer's, a step cold (on spheres-20k that
+    /// buffer's lines were most of the misses of the pass's writes).
     /// Compared with the separate passes over bodies this replaced (sums and kick, then the
     /// next step's drift), the 4 MiB cache that cachegrind simulates misses 42 % fewer lines
     /// on spheres-20k on one thread (18 % on two), and the step takes 8-9 % fewer
@@ -586,8 +585,6 @@ impl Pipeline {
             let w: &World = world;
             (self.geo, self.kin) = (0..n).map(|i| records(w, i)).unzip();
         }
-        self.geo_next.resize(n, Geo::default());
-        self.kin_next.resize(n, Kin::default());
         let nw = world.walls.len();
         if nw == 0 {
             self.no_walls
@@ -677,9 +674,10 @@ impl Pipeline {
             };
             let wh_pieces: Vec<&mut [Vector]> =
                 whist.chunks_mut(SPHERE_CHUNK * nw.max(1)).collect();
+            let (geo, kin) = (Record::cells(&mut self.geo), Record::cells(&mut self.kin));
             let cx = ContactInputs {
-                geo: &self.geo,
-                kin: &self.kin,
+                geo,
+                kin,
                 start: &cs.start,
                 pj: &cs.pair_j,
                 renew,
@@ -700,9 +698,7 @@ impl Pipeline {
                 // The drift measures no displacement (see [`Pipeline::displacement_bound`]).
                 &[],
                 &groups,
-                &mut self.geo_next,
-                &mut self.kin_next,
-                (&self.geo, &self.kin),
+                (geo, kin),
                 (dt, limit),
                 moves,
             );
@@ -788,8 +784,6 @@ impl Pipeline {
             (chunk_stats, body_flags)
         };
         if drift {
-            std::mem::swap(&mut self.geo, &mut self.geo_next);
-            std::mem::swap(&mut self.kin, &mut self.kin_next);
             self.world_behind = true;
             let mut body_flags = body_flags;
             body_flags.sort_by_key(|&(c, _)| c);
@@ -970,9 +964,10 @@ struct BodyInputs<'a> {
     reach: Vec<Real>,
     /// Sphere positions at the last list build, and whether they are those of these spheres.
     reference: &'a [Vector],
-    /// The records the contact pass reads (this step's state of the spheres).
-    cur_geo: &'a [Geo],
-    cur_kin: &'a [Kin],
+    /// The records the contact pass reads (this step's state of the spheres; a drift
+    /// writes the next step's over them).
+    cur_geo: &'a [Record<Geo>],
+    cur_kin: &'a [Record<Kin>],
     track: bool,
     dt: Real,
     half: Real,
@@ -996,14 +991,15 @@ struct BodiesMut<'a> {
     /// The spheres' positions and arms.
     px: &'a mut [Vector],
     pa: &'a mut [Vector],
-    /// The spheres' records, written by the drift.
-    pg: &'a mut [Geo],
-    pk: &'a mut [Kin],
+    /// The spheres' records, written by the drift (of this run's spheres only, and only
+    /// once the pass reads them no more: see [`Record::put`]).
+    pg: &'a [Record<Geo>],
+    pk: &'a [Record<Kin>],
 }
 
 /// The bodies split at `offsets` (ascending, from 0 to the number of bodies) into runs, with
 /// their spheres (each body's spheres are contiguous and follow the previous body's), and
-/// what the passes read of them. The drift writes the records into `geo` and `kin`.
+/// what the passes read of them. The drift writes the spheres' records in `geo` and `kin`.
 #[allow(clippy::too_many_arguments)]
 fn body_views_of<'a>(
     b: &'a mut BodySet,
@@ -1011,9 +1007,7 @@ fn body_views_of<'a>(
     templates: &[BodyTemplate],
     reference: &'a [Vector],
     offsets: &[usize],
-    geo: &'a mut [Geo],
-    kin: &'a mut [Kin],
-    (cur_geo, cur_kin): (&'a [Geo], &'a [Kin]),
+    (geo, kin): (&'a [Record<Geo>], &'a [Record<Kin>]),
     (dt, limit): (Real, Real),
     moves: Moves,
 ) -> (BodyInputs<'a>, Vec<BodiesMut<'a>>) {
@@ -1037,8 +1031,6 @@ fn body_views_of<'a>(
     let mut t = split_at(&mut b.torque, offsets).into_iter();
     let mut px = split_at(&mut s.position, &soff).into_iter();
     let mut pa = split_at(&mut s.arm, &soff).into_iter();
-    let mut pg = split_at(geo, &soff).into_iter();
-    let mut pk = split_at(kin, &soff).into_iter();
     let views = (0..offsets.len() - 1)
         .map(|g| BodiesMut {
             body0: offsets[g],
@@ -1052,8 +1044,8 @@ fn body_views_of<'a>(
             t: t.next().unwrap_or_default(),
             px: px.next().unwrap_or_default(),
             pa: pa.next().unwrap_or_default(),
-            pg: pg.next().unwrap_or_default(),
-            pk: pk.next().unwrap_or_default(),
+            pg: geo.get(soff[g]..soff[g + 1]).unwrap_or_default(),
+            pk: kin.get(soff[g]..soff[g + 1]).unwrap_or_default(),
         })
         .collect();
     let inputs = BodyInputs {
@@ -1078,8 +1070,8 @@ fn body_views_of<'a>(
             })
             .collect(),
         reference,
-        cur_geo,
-        cur_kin,
+        cur_geo: geo,
+        cur_kin: kin,
         track: reference.len() == ns,
         dt,
         half: 0.5 * dt,
@@ -1156,11 +1148,17 @@ fn place_spheres(inp: &BodyInputs, m: &mut BodiesMut, k: usize, flag: &mut BodyF
             flag.max_step2 = flag.max_step2.max((px - m.px[s0]).norm_squared());
         }
         m.px[s0] = px;
-        m.pg[s0] = Geo {
-            x: px,
-            r: inp.radius[g],
-        };
-        m.pk[s0].set(m.v[k], m.w[k], inp.inv_m[g], inp.material[g]);
+        // SAFETY: a record of this run's sphere, which this thread alone writes: in a
+        // drift done with the contact pass, after every read of it in the pass (see
+        // [`Pipeline::forces`]); in a drift on its own, nothing else reads the records.
+        // No reference to it is held.
+        unsafe {
+            m.pg[s0].put(Geo {
+                x: px,
+                r: inp.radius[g],
+            });
+            m.pk[s0].put(Kin::new(m.v[k], m.w[k], inp.inv_m[g], inp.material[g]));
+        }
     } else {
         // One rotation matrix per body is cheaper than a quaternion product per sphere.
         // Values held in registers and stored once (see [`kick_drift_plain`]).
@@ -1185,11 +1183,19 @@ fn place_spheres(inp: &BodyInputs, m: &mut BodiesMut, k: usize, flag: &mut BodyF
                 // centre to [`Pipeline::sync_world`].
                 m.px[t] = px;
             }
-            m.pg[t] = Geo {
-                x: px,
-                r: inp.radius[g],
-            };
-            m.pk[t].set(v + w.cross(&arm), w, inp.inv_m[g], inp.material[g]);
+            // SAFETY: as for a plain sphere above.
+            unsafe {
+                m.pg[t].put(Geo {
+                    x: px,
+                    r: inp.radius[g],
+                });
+                m.pk[t].put(Kin::new(
+                    v + w.cross(&arm),
+                    w,
+                    inp.inv_m[g],
+                    inp.material[g],
+                ));
+            }
         }
         flag.max_disp2 = max_disp2;
         flag.max_step2 = max_step2;
@@ -1261,7 +1267,7 @@ fn kick_drift_plain(
 ) {
     let i = m.body0 + k;
     let (dt, half) = (inp.dt, inp.half);
-    let (cg, ck) = (&inp.cur_geo[g], &inp.cur_kin[g]);
+    let (cg, ck) = (*inp.cur_geo[g].get(), *inp.cur_kin[g].get());
     let (inv_mass, inv_inertia) = (inp.inv_mass[i], inp.inv_inertia[i].x);
     // The second half kick (its angular velocity is overwritten by the drift's below).
     let mut v = ck.v + f * (half * inv_mass);
@@ -1277,8 +1283,12 @@ fn kick_drift_plain(
     flag.max_step2 = flag.max_step2.max(step.norm_squared());
     m.l[k] = l;
     let s = g - m.sphere0;
-    m.pg[s] = Geo { x, r: cg.r };
-    m.pk[s] = ck.moved(v, w);
+    // SAFETY: its own record, read above; this thread alone writes it, after every read
+    // of it in the pass (see [`Pipeline::forces`]).
+    unsafe {
+        m.pg[s].put(Geo { x, r: cg.r });
+        m.pk[s].put(ck.moved(v, w));
+    }
     raise(flag, i, &v, &x, &l, step, inp.limit);
 }
 
@@ -1346,7 +1356,7 @@ fn finish_group(inp: &BodyInputs, m: &mut BodiesMut, sums: &Sums) -> BodyFlag {
         fb += gravity * inp.mass[i];
         if visc > 0.0 {
             let v = if fused_plain {
-                inp.cur_kin[s0].v
+                inp.cur_kin[s0].get().v
             } else {
                 m.v[k]
             };
@@ -1462,8 +1472,8 @@ fn lowest_reaching(top: &[u32], n_chunks: usize) -> Vec<usize> {
 
 /// What the contact pass reads.
 struct ContactInputs<'a> {
-    geo: &'a [Geo],
-    kin: &'a [Kin],
+    geo: &'a [Record<Geo>],
+    kin: &'a [Record<Kin>],
     start: &'a [u32],
     pj: &'a [u32],
     /// Test the whole list and take the near lists anew with this margin [m], or (None)
@@ -2037,7 +2047,7 @@ fn contact_chunk(
         let mut n_near = 0;
         for k in 0..len {
             let i = s0 + k;
-            let gi = &geo[i];
+            let gi = geo[i].get();
             let (a, b) = (start[i] as usize, start[i + 1] as usize);
             if b > a {
                 prefetch(&hist[(a + 8).min(end - 1) - base]);
@@ -2049,7 +2059,7 @@ fn contact_chunk(
                 let j = pj[p] as usize;
                 prefetch(&kin[j]);
                 prefetch(&geo[pj[(p + 16).min(end - 1)] as usize]);
-                let (d2, rs) = separation(gi, &geo[j]);
+                let (d2, rs) = separation(gi, geo[j].get());
                 let reach = rs + margin;
                 let touch = d2 < rs * rs;
                 near.pairs[n_near] = Near::new((p - base) as u32, j as u32, touch);
@@ -2158,7 +2168,7 @@ fn contact_chunk(
         if nw == 0 || (bits == 0 && nw <= 64) {
             continue;
         }
-        let (gi, ki) = (&geo[i], &kin[i]);
+        let (gi, ki) = (geo[i].get(), kin[i].get());
         let (xi, vi, wi, ri) = (gi.x, ki.v, ki.w, gi.r);
         let (inv_mi, mat_i) = (ki.inv_m, ki.material());
         let PairOut {
