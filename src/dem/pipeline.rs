@@ -1268,7 +1268,11 @@ fn kick_drift_plain(
     let i = m.body0 + k;
     let (dt, half) = (inp.dt, inp.half);
     let (cg, ck) = (*inp.cur_geo[g].get(), *inp.cur_kin[g].get());
-    let (inv_mass, inv_inertia) = (inp.inv_mass[i], inp.inv_inertia[i].x);
+    // Its inverse mass from its record, which the pass has just read: its sphere's copy of
+    // the body's, the same value (both are `1 / mass` of its template), so the same bits
+    // (one array fewer to stream through).
+    let (inv_mass, inv_inertia) = (ck.inv_m, inp.inv_inertia[i].x);
+    debug_assert_eq!(inv_mass.to_bits(), inp.inv_mass[i].to_bits());
     // The second half kick (its angular velocity is overwritten by the drift's below).
     let mut v = ck.v + f * (half * inv_mass);
     let mut l = m.l[k] + t * half;
