@@ -964,10 +964,11 @@ struct BodyInputs<'a> {
     reach: Vec<Real>,
     /// Sphere positions at the last list build, and whether they are those of these spheres.
     reference: &'a [Vector],
-    /// The records the contact pass reads (this step's state of the spheres; a drift
-    /// writes the next step's over them).
-    cur_geo: &'a [Record<Geo>],
-    cur_kin: &'a [Record<Kin>],
+    /// The spheres' records: this step's state, which the contact pass reads; a drift
+    /// writes the next step's over a run's spheres (only the run's, and only once the pass
+    /// reads them no more: see [`Record::put`]).
+    geo: &'a [Record<Geo>],
+    kin: &'a [Record<Kin>],
     track: bool,
     dt: Real,
     half: Real,
@@ -991,10 +992,6 @@ struct BodiesMut<'a> {
     /// The spheres' positions and arms.
     px: &'a mut [Vector],
     pa: &'a mut [Vector],
-    /// The spheres' records, written by the drift (of this run's spheres only, and only
-    /// once the pass reads them no more: see [`Record::put`]).
-    pg: &'a [Record<Geo>],
-    pk: &'a [Record<Kin>],
 }
 
 /// The bodies split at `offsets` (ascending, from 0 to the number of bodies) into runs, with
@@ -1044,8 +1041,6 @@ fn body_views_of<'a>(
             t: t.next().unwrap_or_default(),
             px: px.next().unwrap_or_default(),
             pa: pa.next().unwrap_or_default(),
-            pg: geo.get(soff[g]..soff[g + 1]).unwrap_or_default(),
-            pk: kin.get(soff[g]..soff[g + 1]).unwrap_or_default(),
         })
         .collect();
     let inputs = BodyInputs {
@@ -1070,8 +1065,8 @@ fn body_views_of<'a>(
             })
             .collect(),
         reference,
-        cur_geo: geo,
-        cur_kin: kin,
+        geo,
+        kin,
         track: reference.len() == ns,
         dt,
         half: 0.5 * dt,
@@ -1153,11 +1148,11 @@ fn place_spheres(inp: &BodyInputs, m: &mut BodiesMut, k: usize, flag: &mut BodyF
         // [`Pipeline::forces`]); in a drift on its own, nothing else reads the records.
         // No reference to it is held.
         unsafe {
-            m.pg[s0].put(Geo {
+            inp.geo[g].put(Geo {
                 x: px,
                 r: inp.radius[g],
             });
-            m.pk[s0].put(Kin::new(m.v[k], m.w[k], inp.inv_m[g], inp.material[g]));
+            inp.kin[g].put(Kin::new(m.v[k], m.w[k], inp.inv_m[g], inp.material[g]));
         }
     } else {
         // One rotation matrix per body is cheaper than a quaternion product per sphere.
@@ -1185,11 +1180,11 @@ fn place_spheres(inp: &BodyInputs, m: &mut BodiesMut, k: usize, flag: &mut BodyF
             }
             // SAFETY: as for a plain sphere above.
             unsafe {
-                m.pg[t].put(Geo {
+                inp.geo[g].put(Geo {
                     x: px,
                     r: inp.radius[g],
                 });
-                m.pk[t].put(Kin::new(
+                inp.kin[g].put(Kin::new(
                     v + w.cross(&arm),
                     w,
                     inp.inv_m[g],
@@ -1267,7 +1262,7 @@ fn kick_drift_plain(
 ) {
     let i = m.body0 + k;
     let (dt, half) = (inp.dt, inp.half);
-    let (cg, ck) = (*inp.cur_geo[g].get(), *inp.cur_kin[g].get());
+    let (cg, ck) = (*inp.geo[g].get(), *inp.kin[g].get());
     // Its inverse mass from its record, which the pass has just read: its sphere's copy of
     // the body's, the same value (both are `1 / mass` of its template), so the same bits
     // (one array fewer to stream through).
@@ -1283,15 +1278,15 @@ fn kick_drift_plain(
     l += t * half;
     let w = l * inv_inertia;
     // Its displacement since the list build is bounded by the steps, not measured (see
-    // [`Pipeline::displacement_bound`]). Its step is the body's (to rounding, which the near lists' spare margin covers).
+    // [`Pipeline::displacement_bound`]). Its step is the body's (to rounding, which the
+    // near lists' spare margin covers).
     flag.max_step2 = flag.max_step2.max(step.norm_squared());
     m.l[k] = l;
-    let s = g - m.sphere0;
     // SAFETY: its own record, read above; this thread alone writes it, after every read
     // of it in the pass (see [`Pipeline::forces`]).
     unsafe {
-        m.pg[s].put(Geo { x, r: cg.r });
-        m.pk[s].put(ck.moved(v, w));
+        inp.geo[g].put(Geo { x, r: cg.r });
+        inp.kin[g].put(ck.moved(v, w));
     }
     raise(flag, i, &v, &x, &l, step, inp.limit);
 }
@@ -1360,7 +1355,7 @@ fn finish_group(inp: &BodyInputs, m: &mut BodiesMut, sums: &Sums) -> BodyFlag {
         fb += gravity * inp.mass[i];
         if visc > 0.0 {
             let v = if fused_plain {
-                inp.cur_kin[s0].get().v
+                inp.kin[s0].get().v
             } else {
                 m.v[k]
             };
