@@ -19,7 +19,7 @@ use crate::scene::{lammps, snapshot};
 
 /// Bumped whenever the physics or the scene definitions change, so that stale cached beds
 /// are not reused.
-const CACHE_VERSION: u32 = 9;
+const CACHE_VERSION: u32 = 10;
 
 /// Arguments of `granlab bench`.
 #[derive(Debug, Args)]

@@ -26,6 +26,19 @@ use crate::math::{Real, Vector};
 
 use super::material::PairCoeffs;
 
+/// The effective radius `R* = ri rj / (ri + rj)` and mass `m* = 1 / (1/mi + 1/mj)` of two
+/// spheres of radii `ri`, `rj` on bodies of inverse masses `inv_mi`, `inv_mj`, with one
+/// division for both (`p = 1 / ((ri + rj) (1/mi + 1/mj))`, `R* = ri rj (1/mi + 1/mj) p`,
+/// `m* = (ri + rj) p`): within a few ulps of the two quotients, and one chain of division
+/// fewer per pair in the contact pass. At least one inverse mass must be positive.
+#[inline(always)]
+pub(crate) fn effective(ri: Real, rj: Real, inv_mi: Real, inv_mj: Real) -> (Real, Real) {
+    let rs = ri + rj;
+    let inv_sum = inv_mi + inv_mj;
+    let p = 1.0 / (rs * inv_sum);
+    (((ri * rj) * inv_sum) * p, rs * p)
+}
+
 /// What one contact evaluation produced.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct ContactForce {
@@ -67,11 +80,14 @@ pub(crate) fn hertz_mindlin(
     let mut ft = -(xi * kt) - vt * damp_t;
     let limit = friction * fn_mag;
     let ft2 = ft.norm_squared();
+    // Sliding (then `ft2 > 0`): one reciprocal of `kt` for the spring's three components.
     if ft2 > limit * limit {
-        if ft2 > 0.0 {
-            ft *= limit / ft2.sqrt();
-        }
-        xi = if kt > 0.0 { -ft / kt } else { Vector::zeros() };
+        ft *= limit / ft2.sqrt();
+        xi = if kt > 0.0 {
+            ft * (-1.0 / kt)
+        } else {
+            Vector::zeros()
+        };
     }
     *history = xi;
     let energy = if want_energy {

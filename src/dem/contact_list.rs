@@ -16,7 +16,7 @@
 
 use crate::math::{Real, Vector};
 
-use super::contact::hertz_mindlin;
+use super::contact::{effective, hertz_mindlin};
 use super::pipeline::PINNED_FRICTION;
 use super::world::{SphereId, World};
 
@@ -93,12 +93,12 @@ pub fn contact_list(world: &World) -> Vec<ContactInfo> {
             let wj = world.sphere_angular_velocity(SphereId(j as u32));
             let v_rel = vi - vj + (wi * li + wj * lj).cross(&nrm);
             let coeffs = world.materials.pair(s.material[i], s.material[j]);
-            let m_eff = 1.0 / (inv_mi + s.inv_body_mass[j]);
+            let (r_eff, m_eff) = effective(ri, rj, inv_mi, s.inv_body_mass[j]);
             let mut history = cs.history[k];
             let f = hertz_mindlin(
                 coeffs,
                 coeffs.friction,
-                ri * rj / rs,
+                r_eff,
                 m_eff,
                 delta,
                 &nrm,

@@ -16,6 +16,8 @@
 
 use crate::math::Real;
 
+use super::contact::effective;
+
 /// Pairs per batch.
 pub(crate) const LANES: usize = 8;
 
@@ -96,16 +98,25 @@ fn evaluate_avx2(b: &PairBatch, dt: Real, out: &mut PairResult) {
 }
 
 /// The law, lane by lane; see [`super::contact`] for the physics. Every expression is
-/// parenthesised as the scalar law evaluates it.
+/// parenthesised as the scalar law evaluates it. The Coulomb limit's rescaling (a square
+/// root and two divisions per lane) is done only for a batch in which some lane slides
+/// (about one batch in thirteen of a settled bed); lanes that stick keep their spring.
 #[inline(always)]
 fn evaluate_lanes(b: &PairBatch, dt: Real, out: &mut PairResult) {
+    let mut n = [[0.0; LANES]; 3];
+    let mut ft = [[0.0; LANES]; 3];
+    let mut kt = [0.0; LANES];
+    let mut fn_mag = [0.0; LANES];
+    let mut f_el = [0.0; LANES];
+    let mut limit = [0.0; LANES];
+    let mut ft2 = [0.0; LANES];
+    let mut lever = [[0.0; LANES]; 2];
     for l in 0..LANES {
         let (dx, dy, dz) = (b.d[0][l], b.d[1][l], b.d[2][l]);
         let (ri, rj) = (b.ri[l], b.rj[l]);
         let rs = ri + rj;
         let d2 = (dx * dx + dy * dy) + dz * dz;
-        let m_eff = 1.0 / (b.inv_mi[l] + b.inv_mj[l]);
-        let r_eff = (ri * rj) / rs;
+        let (r_eff, m_eff) = effective(ri, rj, b.inv_mi[l], b.inv_mj[l]);
         let dist = d2.sqrt();
         let inv = 1.0 / dist;
         let (nx, ny, nz) = (dx * inv, dy * inv, dz * inv);
@@ -120,59 +131,66 @@ fn evaluate_lanes(b: &PairBatch, dt: Real, out: &mut PairResult) {
         let vz = (b.vi[2][l] - b.vj[2][l]) + (ax * ny - ay * nx);
 
         let sqrt_rd = (r_eff * delta).sqrt();
-        let f_el = (b.normal_factor[l] * sqrt_rd) * delta;
+        let el = (b.normal_factor[l] * sqrt_rd) * delta;
         let vn = (vx * nx + vy * ny) + vz * nz;
         let root = (m_eff * sqrt_rd).sqrt();
-        let fn_mag = (f_el + (b.normal_damping[l] * root) * vn).max(0.0);
+        let fnm = (el + (b.normal_damping[l] * root) * vn).max(0.0);
         let (vtx, vty, vtz) = (vx - nx * vn, vy - ny * vn, vz - nz * vn);
         let (hx, hy, hz) = (b.h[0][l], b.h[1][l], b.h[2][l]);
         let hn = (hx * nx + hy * ny) + hz * nz;
         let xx = (hx - nx * hn) + vtx * dt;
         let xy = (hy - ny * hn) + vty * dt;
         let xz = (hz - nz * hn) + vtz * dt;
-        let kt = b.tangential_factor[l] * sqrt_rd;
+        let k = b.tangential_factor[l] * sqrt_rd;
         let damp_t = b.tangential_damping[l] * root;
-        let mut ftx = -(xx * kt) - vtx * damp_t;
-        let mut fty = -(xy * kt) - vty * damp_t;
-        let mut ftz = -(xz * kt) - vtz * damp_t;
-        let limit = b.friction[l] * fn_mag;
-        let ft2 = (ftx * ftx + fty * fty) + ftz * ftz;
-        let slide = ft2 > limit * limit;
-        let scale = limit / ft2.sqrt();
-        if slide && ft2 > 0.0 {
-            ftx *= scale;
-            fty *= scale;
-            ftz *= scale;
+        let ftx = -(xx * k) - vtx * damp_t;
+        let fty = -(xy * k) - vty * damp_t;
+        let ftz = -(xz * k) - vtz * damp_t;
+        let lim = b.friction[l] * fnm;
+        (n[0][l], n[1][l], n[2][l]) = (nx, ny, nz);
+        (ft[0][l], ft[1][l], ft[2][l]) = (ftx, fty, ftz);
+        (out.h[0][l], out.h[1][l], out.h[2][l]) = (xx, xy, xz);
+        (kt[l], fn_mag[l], f_el[l], limit[l]) = (k, fnm, el, lim);
+        ft2[l] = (ftx * ftx + fty * fty) + ftz * ftz;
+        (lever[0][l], lever[1][l]) = (li, lj);
+        out.delta[l] = delta;
+    }
+    let slides: [bool; LANES] = std::array::from_fn(|l| ft2[l] > limit[l] * limit[l]);
+    if slides.iter().any(|&s| s) {
+        for l in 0..LANES {
+            // A sliding lane has `ft2 > 0`.
+            let scale = limit[l] / ft2[l].sqrt();
+            let back = -1.0 / kt[l];
+            if slides[l] {
+                let spring = kt[l] > 0.0;
+                for (f, h) in ft.iter_mut().zip(out.h.iter_mut()) {
+                    f[l] *= scale;
+                    h[l] = if spring { f[l] * back } else { 0.0 };
+                }
+            }
         }
-        let stick = !slide;
-        let spring = kt > 0.0;
-        let (hx, hy, hz) = if stick {
-            (xx, xy, xz)
-        } else if spring {
-            (-ftx / kt, -fty / kt, -ftz / kt)
-        } else {
-            (0.0, 0.0, 0.0)
-        };
-        out.h[0][l] = hx;
-        out.h[1][l] = hy;
-        out.h[2][l] = hz;
-        out.energy[l] = (0.4 * f_el) * delta + (0.5 * kt) * ((hx * hx + hy * hy) + hz * hz);
-        let fx = ftx - nx * fn_mag;
-        let fy = fty - ny * fn_mag;
-        let fz = ftz - nz * fn_mag;
+    }
+    for l in 0..LANES {
+        let (nx, ny, nz) = (n[0][l], n[1][l], n[2][l]);
+        let (hx, hy, hz) = (out.h[0][l], out.h[1][l], out.h[2][l]);
+        let delta = out.delta[l];
+        out.energy[l] = (0.4 * f_el[l]) * delta + (0.5 * kt[l]) * ((hx * hx + hy * hy) + hz * hz);
+        let fx = ft[0][l] - nx * fn_mag[l];
+        let fy = ft[1][l] - ny * fn_mag[l];
+        let fz = ft[2][l] - nz * fn_mag[l];
         out.force[0][l] = fx;
         out.force[1][l] = fy;
         out.force[2][l] = fz;
         let tx = ny * fz - nz * fy;
         let ty = nz * fx - nx * fz;
         let tz = nx * fy - ny * fx;
+        let (li, lj) = (lever[0][l], lever[1][l]);
         out.torque_i[0][l] = tx * li;
         out.torque_i[1][l] = ty * li;
         out.torque_i[2][l] = tz * li;
         out.torque_j[0][l] = tx * lj;
         out.torque_j[1][l] = ty * lj;
         out.torque_j[2][l] = tz * lj;
-        out.delta[l] = delta;
     }
 }
 
@@ -195,8 +213,7 @@ mod tests {
         let (d, vi, vj, wi, wj) = (get(&b.d), get(&b.vi), get(&b.vj), get(&b.wi), get(&b.wj));
         let (ri, rj) = (b.ri[l], b.rj[l]);
         let rs = ri + rj;
-        let m_eff = 1.0 / (b.inv_mi[l] + b.inv_mj[l]);
-        let r_eff = ri * rj / rs;
+        let (r_eff, m_eff) = crate::dem::contact::effective(ri, rj, b.inv_mi[l], b.inv_mj[l]);
         let dist = d.norm_squared().sqrt();
         let nrm = d * (1.0 / dist);
         let delta = rs - dist;

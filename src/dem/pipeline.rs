@@ -2147,12 +2147,18 @@ fn contact_chunk(
         }
         // The worst overlap of the batch, as a fraction of the smaller radius (over all
         // lanes at once; a short group's spare lanes repeat its last pair), and the first
-        // pair to reach it, when it is worse than the chunk's so far.
-        let q: [Real; LANES] = std::array::from_fn(|l| res.delta[l] / batch.ri[l].min(batch.rj[l]));
-        let q_max = q.iter().fold(Real::NEG_INFINITY, |a, &b| a.max(b));
-        if q_max > st.worst.0 {
-            if let Some(l) = q.iter().position(|&x| x == q_max) {
-                st.worst = (q_max, picked[l].0, picked[l].1);
+        // pair to reach it, when it is worse than the chunk's so far. Only a batch with a
+        // lane that can beat the chunk's worst `w >= 0` is divided: `delta / r > w` needs
+        // `delta > w r`, and the bound's margin covers its two roundings.
+        let rmin: [Real; LANES] = std::array::from_fn(|l| batch.ri[l].min(batch.rj[l]));
+        let bound = |l: usize| (st.worst.0 * rmin[l]) * (1.0 - 1e-12);
+        if (0..LANES).fold(false, |any, l| any | (res.delta[l] > bound(l))) {
+            let q: [Real; LANES] = std::array::from_fn(|l| res.delta[l] / rmin[l]);
+            let q_max = q.iter().fold(Real::NEG_INFINITY, |a, &b| a.max(b));
+            if q_max > st.worst.0 {
+                if let Some(l) = q.iter().position(|&x| x == q_max) {
+                    st.worst = (q_max, picked[l].0, picked[l].1);
+                }
             }
         }
     }
