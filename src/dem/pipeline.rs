@@ -54,10 +54,23 @@ const HALO: usize = 2 * SPHERE_CHUNK;
 pub(crate) const PINNED_FRICTION: Real = 1.0e30;
 
 /// A force on a sphere and a torque about its centre: one pair's share, or a sum of shares.
+/// One 64-byte line (padding included, as zeros), so that it can be summed as one vector.
 #[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(64))]
 struct PairOut {
     force: Vector,
     torque: Vector,
+    zero: [Real; 2],
+}
+
+impl PairOut {
+    fn new(force: Vector, torque: Vector) -> PairOut {
+        PairOut {
+            force,
+            torque,
+            zero: [0.0; 2],
+        }
+    }
 }
 
 /// A sphere's records from the world's state.
@@ -1326,6 +1339,7 @@ fn finish_group(inp: &BodyInputs, m: &mut BodiesMut, sums: &Sums) -> BodyFlag {
             let PairOut {
                 force: mut fs,
                 torque: mut ts,
+                ..
             } = sums.shares[c - sums.base][sidx - c * SPHERE_CHUNK];
             for d in sums.lowest[c - sums.base]..c {
                 if let Some(o) = sums.shares[d - sums.base].get(sidx - d * SPHERE_CHUNK) {
@@ -1952,7 +1966,7 @@ impl FarScratch {
 fn zero_sums(acc: &mut Vec<PairOut>, len: usize) {
     acc.clear();
     acc.reserve(len);
-    // SAFETY: the capacity holds `len` sums, a sum is six f64s, and all-zero bits are an
+    // SAFETY: the capacity holds `len` sums, a sum is eight f64s, and all-zero bits are an
     // f64's +0.0, the value `PairOut::default()` holds.
     unsafe {
         std::ptr::write_bytes(acc.as_mut_ptr(), 0, len);
@@ -1990,6 +2004,153 @@ fn note_pair(
             hist[q] = Vector::zeros();
         }
     }
+}
+
+/// Sums the results `res` of the batch of touching pairs `group` (in lane order) into the
+/// window `acc` of sums of spheres `s0..reach`: each pair's force and torque on its lower
+/// sphere, and its share (the opposite force and the torque on the higher sphere) on its
+/// higher one when the window holds it, else to `far(sphere, share)`; stores each pair's
+/// spring in `hist`. `pj` is the chunk's piece of the list's partners.
+///
+/// On a CPU with AVX-512 a lane's six sums are one vector (a [`PairOut`] is one 64-byte
+/// line): the batch's results are transposed in registers to one row per lane, and each
+/// sum takes one load, add and store instead of six. The adds are the same, one component
+/// each, in the same order: the same bits.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn sum_batch(
+    res: &PairResult,
+    group: &[Touch],
+    acc: &mut [PairOut],
+    pj: &[u32],
+    s0: usize,
+    reach: usize,
+    hist: &mut [Vector],
+    mut far: impl FnMut(usize, PairOut),
+) {
+    let lane = |v: &[[Real; LANES]; 3], l: usize| Vector::new(v[0][l], v[1][l], v[2][l]);
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F.
+            let beyond = unsafe { sum_batch_avx512(res, group, acc, pj, s0, reach, hist) };
+            if beyond != 0 {
+                for (l, t) in group.iter().enumerate() {
+                    if beyond & (1 << l) != 0 {
+                        let share = PairOut::new(-lane(&res.force, l), lane(&res.torque_j, l));
+                        far(pj[t.pair as usize] as usize, share);
+                    }
+                }
+            }
+            return;
+        }
+    }
+    sum_batch_fields(res, group, acc, pj, s0, reach, hist, far);
+}
+
+/// [`sum_batch`] component by component.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn sum_batch_fields(
+    res: &PairResult,
+    group: &[Touch],
+    acc: &mut [PairOut],
+    pj: &[u32],
+    s0: usize,
+    reach: usize,
+    hist: &mut [Vector],
+    mut far: impl FnMut(usize, PairOut),
+) {
+    let lane = |v: &[[Real; LANES]; 3], l: usize| Vector::new(v[0][l], v[1][l], v[2][l]);
+    for (l, &Touch { pair: q, sphere: k }) in group.iter().enumerate() {
+        let (q, k) = (q as usize, k as usize);
+        let force = lane(&res.force, l);
+        hist[q] = lane(&res.h, l);
+        let own = &mut acc[k];
+        own.force += force;
+        own.torque += lane(&res.torque_i, l);
+        let j = pj[q] as usize;
+        let share = PairOut::new(-force, lane(&res.torque_j, l));
+        if j < reach {
+            let other = &mut acc[j - s0];
+            other.force += share.force;
+            other.torque += share.torque;
+        } else {
+            far(j, share);
+        }
+    }
+}
+
+/// [`sum_batch`] on AVX-512, but for the shares beyond the window: returns the mask of the
+/// lanes whose share is left to the caller.
+///
+/// # Safety
+/// The CPU must have AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn sum_batch_avx512(
+    res: &PairResult,
+    group: &[Touch],
+    acc: &mut [PairOut],
+    pj: &[u32],
+    s0: usize,
+    reach: usize,
+    hist: &mut [Vector],
+) -> u32 {
+    use std::arch::x86_64::*;
+    // SAFETY: a lane array is 8 f64s.
+    let ld = |v: &[Real; LANES]| unsafe { _mm512_loadu_pd(v.as_ptr()) };
+    let neg = |v: __m512d| {
+        _mm512_castsi512_pd(_mm512_xor_si512(
+            _mm512_castpd_si512(v),
+            _mm512_set1_epi64(i64::MIN),
+        ))
+    };
+    let zero = _mm512_setzero_pd();
+    let f = [ld(&res.force[0]), ld(&res.force[1]), ld(&res.force[2])];
+    let (ti, tj) = (&res.torque_i, &res.torque_j);
+    // Row l: the lane's (force, torque, 0, 0), a PairOut's layout.
+    let own = lanes::transpose_8x8([
+        f[0],
+        f[1],
+        f[2],
+        ld(&ti[0]),
+        ld(&ti[1]),
+        ld(&ti[2]),
+        zero,
+        zero,
+    ]);
+    let other = lanes::transpose_8x8([
+        neg(f[0]),
+        neg(f[1]),
+        neg(f[2]),
+        ld(&tj[0]),
+        ld(&tj[1]),
+        ld(&tj[2]),
+        zero,
+        zero,
+    ]);
+    // SAFETY: a PairOut is eight f64s on a 64-byte boundary (`repr(C, align(64))`), and
+    // `sum` is one of `acc`'s (the indexing checked it); adding the rows' zeros leaves its
+    // last two zero.
+    let add = |sum: &mut PairOut, row: __m512d| unsafe {
+        let p = (sum as *mut PairOut).cast::<f64>();
+        _mm512_store_pd(p, _mm512_add_pd(_mm512_load_pd(p), row));
+    };
+    let mut beyond = 0;
+    for (l, &Touch { pair: q, sphere: k }) in group.iter().enumerate() {
+        let q = q as usize;
+        hist[q] = Vector::new(res.h[0][l], res.h[1][l], res.h[2][l]);
+        add(&mut acc[k as usize], own[l]);
+        let j = pj[q] as usize;
+        if j < reach {
+            add(&mut acc[j - s0], other[l]);
+        } else {
+            beyond |= 1 << l;
+        }
+    }
+    beyond
 }
 
 /// Chunk `c` of the contact pass: selects its touching pairs, evaluates them [`LANES`] at
@@ -2119,27 +2280,16 @@ fn contact_chunk(
         });
         lanes::fill(&mut batch, &picked, geo, kin, hist, mats);
         kernel::evaluate(&batch, dt, &mut res);
-        for (l, &Touch { pair: q, sphere: k }) in group.iter().enumerate() {
-            let (q, k) = (q as usize, k as usize);
-            let lane = |v: &[[Real; LANES]; 3]| Vector::new(v[0][l], v[1][l], v[2][l]);
-            let force = lane(&res.force);
-            hist[q] = lane(&res.h);
-            let own = &mut acc[k];
-            own.force += force;
-            own.torque += lane(&res.torque_i);
-            let j = pj[base + q] as usize;
-            let share = PairOut {
-                force: -force,
-                torque: lane(&res.torque_j),
-            };
-            if j < reach {
-                let other = &mut acc[j - s0];
-                other.force += share.force;
-                other.torque += share.torque;
-            } else {
-                far[j / far_width].push((j as u32, share));
-            }
-        }
+        sum_batch(
+            &res,
+            group,
+            acc,
+            &pj[base..],
+            s0,
+            reach,
+            hist,
+            |j, share| far[j / far_width].push((j as u32, share)),
+        );
         if want_energy {
             for &e in &res.energy[..group.len()] {
                 st.energy += e;
@@ -2179,6 +2329,7 @@ fn contact_chunk(
         let PairOut {
             force: mut f,
             torque: mut t,
+            ..
         } = acc[k];
         for (w, wall) in walls.iter().enumerate() {
             if w < 64 && bits & (1 << w) == 0 {
@@ -2225,10 +2376,7 @@ fn contact_chunk(
                 st.wall_worst = (touch.delta / ri, i as u32, w as u32);
             }
         }
-        acc[k] = PairOut {
-            force: f,
-            torque: t,
-        };
+        acc[k] = PairOut::new(f, t);
     }
     st
 }
@@ -2382,6 +2530,107 @@ fn split_at<'a, T>(mut data: &'a mut [T], offsets: &[usize]) -> Vec<&'a mut [T]>
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::{RngExt, SeedableRng};
+
+    /// The vector sums of a batch are bitwise the component ones: the same windows,
+    /// springs and far shares, with lanes that share their lower sphere, their higher one,
+    /// or have it beyond the window, and short batches.
+    #[test]
+    fn batch_sums_are_bitwise_the_fields() {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if !std::arch::is_x86_feature_detected!("avx512f") {
+                eprintln!("no AVX-512 on this CPU: only the component sums run");
+                return;
+            }
+            let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
+            let mut r = |s: Real| rng.random_range(-s..s);
+            let (s0, reach, width) = (1000, 1040, 7);
+            let mut beyond = 0;
+            for round in 0..500 {
+                let len = 1 + round % LANES;
+                let mut res = PairResult::default();
+                for v in [
+                    &mut res.force,
+                    &mut res.torque_i,
+                    &mut res.torque_j,
+                    &mut res.h,
+                ] {
+                    for c in v.iter_mut() {
+                        for x in c.iter_mut() {
+                            *x = r(1.0);
+                        }
+                    }
+                }
+                res.force[1][0] = -0.0;
+                let mut k = 0;
+                let group: Vec<Touch> = (0..len)
+                    .map(|l| {
+                        k += (r(1.0) > 0.3) as u32;
+                        Touch {
+                            pair: (3 * l) as u32 + (r(1.0) > 0.0) as u32,
+                            sphere: k,
+                        }
+                    })
+                    .collect();
+                let pj: Vec<u32> = (0..3 * LANES as u32)
+                    .map(|_| (s0 as Real + 9.0 + r(1.0).abs() * 45.0) as u32)
+                    .collect();
+                let acc0: Vec<PairOut> = (0..reach - s0)
+                    .map(|_| {
+                        PairOut::new(
+                            Vector::new(r(2.0), r(2.0), r(2.0)),
+                            Vector::new(r(2.0), r(2.0), r(2.0)),
+                        )
+                    })
+                    .collect();
+                let (mut acc_a, mut acc_b) = (acc0.clone(), acc0);
+                let (mut hist_a, mut hist_b) = (
+                    vec![Vector::zeros(); pj.len()],
+                    vec![Vector::zeros(); pj.len()],
+                );
+                let (mut far_a, mut far_b) = (Vec::new(), Vec::new());
+                sum_batch_fields(
+                    &res,
+                    &group,
+                    &mut acc_a,
+                    &pj,
+                    s0,
+                    reach,
+                    &mut hist_a,
+                    |j, sh| far_a.push((j / width, j, sh)),
+                );
+                sum_batch(
+                    &res,
+                    &group,
+                    &mut acc_b,
+                    &pj,
+                    s0,
+                    reach,
+                    &mut hist_b,
+                    |j, sh| far_b.push((j / width, j, sh)),
+                );
+                beyond += far_a.len();
+                let bits = |v: &Vector| v.map(|x| x.to_bits());
+                for (a, b) in acc_a.iter().zip(&acc_b) {
+                    assert_eq!(bits(&a.force), bits(&b.force), "round {round}");
+                    assert_eq!(bits(&a.torque), bits(&b.torque), "round {round}");
+                    assert_eq!(b.zero, [0.0; 2]);
+                }
+                for (a, b) in hist_a.iter().zip(&hist_b) {
+                    assert_eq!(bits(a), bits(b), "round {round}");
+                }
+                assert_eq!(far_a.len(), far_b.len());
+                for (a, b) in far_a.iter().zip(&far_b) {
+                    assert_eq!((a.0, a.1), (b.0, b.1));
+                    assert_eq!(bits(&a.2.force), bits(&b.2.force));
+                    assert_eq!(bits(&a.2.torque), bits(&b.2.torque));
+                }
+            }
+            // Some shares went beyond the window, most into it.
+            assert!(beyond > 100 && beyond < 1500, "beyond: {beyond}");
+        }
+    }
 
     /// Parts that take the fronts of their ranges and, done, the upper halves of the
     /// others' take every chunk exactly once, also when more parts than threads run at a
