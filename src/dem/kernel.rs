@@ -158,10 +158,10 @@ fn evaluate_lanes(b: &PairBatch, dt: Real, out: &mut PairResult) {
     let slides: [bool; LANES] = std::array::from_fn(|l| ft2[l] > limit[l] * limit[l]);
     if slides.iter().any(|&s| s) {
         for l in 0..LANES {
-            // A sliding lane has `ft2 > 0`.
-            let scale = limit[l] / ft2[l].sqrt();
-            let back = -1.0 / kt[l];
             if slides[l] {
+                // A sliding lane has `ft2 > 0`.
+                let scale = limit[l] / ft2[l].sqrt();
+                let back = -1.0 / kt[l];
                 let spring = kt[l] > 0.0;
                 for (f, h) in ft.iter_mut().zip(out.h.iter_mut()) {
                     f[l] *= scale;
@@ -213,7 +213,7 @@ mod tests {
         let (d, vi, vj, wi, wj) = (get(&b.d), get(&b.vi), get(&b.vj), get(&b.wi), get(&b.wj));
         let (ri, rj) = (b.ri[l], b.rj[l]);
         let rs = ri + rj;
-        let (r_eff, m_eff) = crate::dem::contact::effective(ri, rj, b.inv_mi[l], b.inv_mj[l]);
+        let (r_eff, m_eff) = effective(ri, rj, b.inv_mi[l], b.inv_mj[l]);
         let dist = d.norm_squared().sqrt();
         let nrm = d * (1.0 / dist);
         let delta = rs - dist;

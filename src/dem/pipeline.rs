@@ -1962,7 +1962,7 @@ impl FarScratch {
 
 /// Sets `acc` to `len` zero sums with one `memset` (its widest stores), not the compiler's
 /// loop of 16-byte stores. A window handed on from a chunk done earlier is mostly out of
-/// the cache again by then: zeroing still takes 3-5 % of the spheres-20k step.
+/// the cache again by then: zeroing still takes 3-6 % of the spheres-20k step.
 fn zero_sums(acc: &mut Vec<PairOut>, len: usize) {
     acc.clear();
     acc.reserve(len);
