@@ -2006,73 +2006,77 @@ fn note_pair(
     }
 }
 
+/// Where a chunk's batches are summed (see [`sum_batch`]): its window `acc` of sums of
+/// spheres `s0..reach`, its piece of the list's partners `pj` and of the pairs' springs
+/// `hist`.
+struct Window<'a> {
+    acc: &'a mut [PairOut],
+    pj: &'a [u32],
+    s0: usize,
+    reach: usize,
+    hist: &'a mut [Vector],
+}
+
+/// Lane `l` of a vector of lanes.
+#[inline(always)]
+fn lane(v: &[[Real; LANES]; 3], l: usize) -> Vector {
+    Vector::new(v[0][l], v[1][l], v[2][l])
+}
+
 /// Sums the results `res` of the batch of touching pairs `group` (in lane order) into the
-/// window `acc` of sums of spheres `s0..reach`: each pair's force and torque on its lower
-/// sphere, and its share (the opposite force and the torque on the higher sphere) on its
-/// higher one when the window holds it, else to `far(sphere, share)`; stores each pair's
-/// spring in `hist`. `pj` is the chunk's piece of the list's partners.
+/// window `to`: each pair's force and torque on its lower sphere, and its share (the
+/// opposite force and the torque on the higher sphere) on its higher one when the window
+/// holds it, else to `far(sphere, share)`; stores each pair's spring.
 ///
 /// On a CPU with AVX-512 a lane's six sums are one vector (a [`PairOut`] is one 64-byte
 /// line): the batch's results are transposed in registers to one row per lane, and each
 /// sum takes one load, add and store instead of six. The adds are the same, one component
 /// each, in the same order: the same bits.
-#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn sum_batch(
     res: &PairResult,
     group: &[Touch],
-    acc: &mut [PairOut],
-    pj: &[u32],
-    s0: usize,
-    reach: usize,
-    hist: &mut [Vector],
+    mut to: Window,
     mut far: impl FnMut(usize, PairOut),
 ) {
-    let lane = |v: &[[Real; LANES]; 3], l: usize| Vector::new(v[0][l], v[1][l], v[2][l]);
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx512f") {
             // SAFETY: the CPU has AVX-512F.
-            let beyond = unsafe { sum_batch_avx512(res, group, acc, pj, s0, reach, hist) };
+            let beyond = unsafe { sum_batch_avx512(res, group, &mut to) };
             if beyond != 0 {
                 for (l, t) in group.iter().enumerate() {
                     if beyond & (1 << l) != 0 {
                         let share = PairOut::new(-lane(&res.force, l), lane(&res.torque_j, l));
-                        far(pj[t.pair as usize] as usize, share);
+                        far(to.pj[t.pair as usize] as usize, share);
                     }
                 }
             }
             return;
         }
     }
-    sum_batch_fields(res, group, acc, pj, s0, reach, hist, far);
+    sum_batch_fields(res, group, to, far);
 }
 
 /// [`sum_batch`] component by component.
-#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn sum_batch_fields(
     res: &PairResult,
     group: &[Touch],
-    acc: &mut [PairOut],
-    pj: &[u32],
-    s0: usize,
-    reach: usize,
-    hist: &mut [Vector],
+    to: Window,
     mut far: impl FnMut(usize, PairOut),
 ) {
-    let lane = |v: &[[Real; LANES]; 3], l: usize| Vector::new(v[0][l], v[1][l], v[2][l]);
     for (l, &Touch { pair: q, sphere: k }) in group.iter().enumerate() {
         let (q, k) = (q as usize, k as usize);
         let force = lane(&res.force, l);
-        hist[q] = lane(&res.h, l);
-        let own = &mut acc[k];
+        to.hist[q] = lane(&res.h, l);
+        let own = &mut to.acc[k];
         own.force += force;
         own.torque += lane(&res.torque_i, l);
-        let j = pj[q] as usize;
+        let j = to.pj[q] as usize;
         let share = PairOut::new(-force, lane(&res.torque_j, l));
-        if j < reach {
-            let other = &mut acc[j - s0];
+        if j < to.reach {
+            let other = &mut to.acc[j - to.s0];
             other.force += share.force;
             other.torque += share.torque;
         } else {
@@ -2088,16 +2092,7 @@ fn sum_batch_fields(
 /// The CPU must have AVX-512F.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn sum_batch_avx512(
-    res: &PairResult,
-    group: &[Touch],
-    acc: &mut [PairOut],
-    pj: &[u32],
-    s0: usize,
-    reach: usize,
-    hist: &mut [Vector],
-) -> u32 {
+unsafe fn sum_batch_avx512(res: &PairResult, group: &[Touch], to: &mut Window) -> u32 {
     use std::arch::x86_64::*;
     // SAFETY: a lane array is 8 f64s.
     let ld = |v: &[Real; LANES]| unsafe { _mm512_loadu_pd(v.as_ptr()) };
@@ -2141,11 +2136,11 @@ unsafe fn sum_batch_avx512(
     let mut beyond = 0;
     for (l, &Touch { pair: q, sphere: k }) in group.iter().enumerate() {
         let q = q as usize;
-        hist[q] = Vector::new(res.h[0][l], res.h[1][l], res.h[2][l]);
-        add(&mut acc[k as usize], own[l]);
-        let j = pj[q] as usize;
-        if j < reach {
-            add(&mut acc[j - s0], other[l]);
+        to.hist[q] = lane(&res.h, l);
+        add(&mut to.acc[k as usize], own[l]);
+        let j = to.pj[q] as usize;
+        if j < to.reach {
+            add(&mut to.acc[j - to.s0], other[l]);
         } else {
             beyond |= 1 << l;
         }
@@ -2280,16 +2275,16 @@ fn contact_chunk(
         });
         lanes::fill(&mut batch, &picked, geo, kin, hist, mats);
         kernel::evaluate(&batch, dt, &mut res);
-        sum_batch(
-            &res,
-            group,
+        let to = Window {
             acc,
-            &pj[base..],
+            pj: &pj[base..],
             s0,
             reach,
             hist,
-            |j, share| far[j / far_width].push((j as u32, share)),
-        );
+        };
+        sum_batch(&res, group, to, |j, share| {
+            far[j / far_width].push((j as u32, share))
+        });
         if want_energy {
             for &e in &res.energy[..group.len()] {
                 st.energy += e;
@@ -2590,26 +2585,19 @@ mod tests {
                     vec![Vector::zeros(); pj.len()],
                 );
                 let (mut far_a, mut far_b) = (Vec::new(), Vec::new());
-                sum_batch_fields(
-                    &res,
-                    &group,
-                    &mut acc_a,
-                    &pj,
+                let window = |acc, hist| Window {
+                    acc,
+                    pj: &pj,
                     s0,
                     reach,
-                    &mut hist_a,
-                    |j, sh| far_a.push((j / width, j, sh)),
-                );
-                sum_batch(
-                    &res,
-                    &group,
-                    &mut acc_b,
-                    &pj,
-                    s0,
-                    reach,
-                    &mut hist_b,
-                    |j, sh| far_b.push((j / width, j, sh)),
-                );
+                    hist,
+                };
+                sum_batch_fields(&res, &group, window(&mut acc_a, &mut hist_a), |j, sh| {
+                    far_a.push((j / width, j, sh))
+                });
+                sum_batch(&res, &group, window(&mut acc_b, &mut hist_b), |j, sh| {
+                    far_b.push((j / width, j, sh))
+                });
                 beyond += far_a.len();
                 let bits = |v: &Vector| v.map(|x| x.to_bits());
                 for (a, b) in acc_a.iter().zip(&acc_b) {
