@@ -102,7 +102,7 @@ fn evaluate_avx2(b: &PairBatch, dt: Real, out: &mut PairResult) {
 /// root and two divisions per lane) is done only for a batch in which some lane slides
 /// (about one batch in thirteen of a settled bed); lanes that stick keep their spring.
 #[inline(always)]
-fn evaluate_lanes(b: &PairBatch, dt: Real, out: &mut PairResult) {
+pub(crate) fn evaluate_lanes(b: &PairBatch, dt: Real, out: &mut PairResult) {
     let mut n = [[0.0; LANES]; 3];
     let mut ft = [[0.0; LANES]; 3];
     let mut kt = [0.0; LANES];

@@ -5,8 +5,8 @@
 //! The contact pass reads a sphere through two records instead of six arrays: [`Geo`]
 //! (centre and radius, read for every listed pair) and [`Kin`] (velocity, angular
 //! velocity, inverse mass and material: one 64-byte cache line, read for pairs that
-//! touch). [`fill`] copies eight touching pairs into the lanes of a
-//! [`PairBatch`]. On a CPU with AVX-512 it loads each record whole and transposes
+//! touch). [`fill_evaluate`] copies eight touching pairs into the lanes of a
+//! [`PairBatch`] and has the kernel evaluate them. On a CPU with AVX-512 it loads each record whole and transposes
 //! eight of them in registers (eight `Kin` lines become the eight lane vectors of
 //! `v`, `w` and the inverse mass; eight `Geo` records the lanes of the centre and
 //! radius), instead of 27 scalar loads and stores per pair; elsewhere it copies field
@@ -18,7 +18,7 @@ use std::cell::UnsafeCell;
 
 use crate::math::{Real, Vector};
 
-use super::kernel::{PairBatch, LANES};
+use super::kernel::{PairBatch, PairResult, LANES};
 use super::material::{MaterialId, MaterialSet};
 
 /// A sphere's record as the threads of one contact pass share it: any thread reads it,
@@ -191,7 +191,7 @@ pub(crate) struct NearSelection<'a> {
 /// each pair's spring, which the pairs' evaluation reads next.
 ///
 /// On a CPU with AVX-512 it tests eight pairs at once (eight records of each side
-/// transposed in registers, as [`fill`] does; the touching ones compressed into one
+/// transposed in registers, as [`fill_evaluate`] does; the touching ones compressed into one
 /// store); elsewhere one by one. The arithmetic is the scalar test's, lane by lane
 /// (`(dx^2 + dy^2) + dz^2 < (ri + rj)^2`), so both find the same pairs; a unit test holds
 /// the two to that.
@@ -322,41 +322,78 @@ unsafe fn select_near_avx512(sel: NearSelection) -> usize {
 /// separation) and the pair's index in the history slice.
 pub(crate) type Lane = (u32, u32, u32);
 
-/// Fills every lane of `b` from the records of its pair (see the module doc).
+/// Fills every lane of `b` from the records of its pair (see the module doc), then
+/// evaluates the batch ([`kernel::evaluate`](super::kernel::evaluate)) with time step `dt`
+/// into `out`. On a CPU with AVX-512 both are one function, so that the kernel can take the
+/// lanes from the registers the transposes left them in rather than load back what was
+/// just stored; the same operations, so the same bits.
 ///
 /// Panics if an index is out of range of its slice (an internal error: the pass builds
 /// the lanes from its own lists).
-pub(crate) fn fill(
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn fill_evaluate(
     b: &mut PairBatch,
     lanes: &[Lane; LANES],
     geo: &[Record<Geo>],
     kin: &[Record<Kin>],
     hist: &[Vector],
     mats: &MaterialSet,
+    dt: Real,
+    out: &mut PairResult,
 ) {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx512f") {
-            let n = geo.len().min(kin.len());
-            assert!(
-                lanes.iter().all(|&(i, j, h)| (i as usize) < n
-                    && (j as usize) < n
-                    && (h as usize) < hist.len()),
-                "batch lane out of range"
-            );
-            assert!(
-                hist.len() < (i32::MAX / 3) as usize,
-                "history too long to gather"
-            );
-            // SAFETY: the CPU has AVX-512F, and every index was checked above.
-            unsafe { fill_avx512(b, lanes, geo, kin, hist, mats) };
+            check_lanes(lanes, geo, kin, hist);
+            // SAFETY: the CPU has AVX-512F, and every index was checked.
+            unsafe { fill_evaluate_avx512(b, lanes, geo, kin, hist, mats, dt, out) };
             return;
         }
     }
     fill_fields(b, lanes, geo, kin, hist, mats);
+    super::kernel::evaluate(b, dt, out);
 }
 
-/// [`fill`], field by field.
+/// [`fill_evaluate`] on AVX-512.
+///
+/// # Safety
+/// As [`fill_avx512`].
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn fill_evaluate_avx512(
+    b: &mut PairBatch,
+    lanes: &[Lane; LANES],
+    geo: &[Record<Geo>],
+    kin: &[Record<Kin>],
+    hist: &[Vector],
+    mats: &MaterialSet,
+    dt: Real,
+    out: &mut PairResult,
+) {
+    // SAFETY: the caller's contract.
+    unsafe { fill_avx512(b, lanes, geo, kin, hist, mats) };
+    super::kernel::evaluate_lanes(b, dt, out);
+}
+
+/// Panics unless every index of `lanes` is in range (`i` and `j` of `geo` and `kin`, the
+/// history index of `hist`) and `hist` is short enough to gather from.
+#[cfg(target_arch = "x86_64")]
+fn check_lanes(lanes: &[Lane; LANES], geo: &[Record<Geo>], kin: &[Record<Kin>], hist: &[Vector]) {
+    let n = geo.len().min(kin.len());
+    assert!(
+        lanes
+            .iter()
+            .all(|&(i, j, h)| (i as usize) < n && (j as usize) < n && (h as usize) < hist.len()),
+        "batch lane out of range"
+    );
+    assert!(
+        hist.len() < (i32::MAX / 3) as usize,
+        "history too long to gather"
+    );
+}
+
+/// [`fill_evaluate`]'s fill, field by field.
 fn fill_fields(
     b: &mut PairBatch,
     lanes: &[Lane; LANES],
@@ -396,13 +433,14 @@ fn set_coeffs(b: &mut PairBatch, l: usize, mats: &MaterialSet, mi: MaterialId, m
     b.friction[l] = c.friction;
 }
 
-/// [`fill`] with AVX-512 loads and in-register transposes.
+/// [`fill_evaluate`]'s fill with AVX-512 loads and in-register transposes.
 ///
 /// # Safety
 /// The CPU must have AVX-512F, and every index of `lanes` must be in range: `i` and `j`
 /// of `geo` and `kin`, the history index of `hist` (whose length times 3 fits an `i32`).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
+#[inline]
 unsafe fn fill_avx512(
     b: &mut PairBatch,
     lanes: &[Lane; LANES],
@@ -592,8 +630,9 @@ mod tests {
         v
     }
 
-    /// Whatever the CPU, [`fill`] gives bitwise the lanes that the field-by-field copy
-    /// gives, with one material and with several mixed in a batch.
+    /// Whatever the CPU, [`fill_evaluate`] gives bitwise the lanes that the field-by-field
+    /// copy gives, and the results of evaluating them, with one material and with several
+    /// mixed in a batch.
     #[test]
     fn the_fast_fill_moves_the_same_bits() {
         let mut mats = MaterialSet::default();
@@ -647,9 +686,27 @@ mod tests {
                 }
             }
             let (mut fast, mut slow) = (PairBatch::default(), PairBatch::default());
-            fill(&mut fast, &lanes, geo, kin, &hist, &mats);
+            let (mut out_fast, mut out_slow) = (PairResult::default(), PairResult::default());
+            fill_evaluate(
+                &mut fast,
+                &lanes,
+                geo,
+                kin,
+                &hist,
+                &mats,
+                5e-6,
+                &mut out_fast,
+            );
             fill_fields(&mut slow, &lanes, geo, kin, &hist, &mats);
             assert_eq!(bits(&fast), bits(&slow), "batch {batch}");
+            super::super::kernel::evaluate(&slow, 5e-6, &mut out_slow);
+            let res_bits = |r: &PairResult| {
+                [&r.force, &r.torque_i, &r.torque_j, &r.h]
+                    .iter()
+                    .flat_map(|v| v.iter().flatten().map(|x| x.to_bits()))
+                    .collect::<Vec<u64>>()
+            };
+            assert_eq!(res_bits(&out_fast), res_bits(&out_slow), "batch {batch}");
         }
     }
 

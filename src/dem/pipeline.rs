@@ -34,7 +34,7 @@ use crate::math::{Real, Rotation, Vector};
 
 use super::contact::hertz_mindlin;
 use super::error::BlowUp;
-use super::kernel::{self, PairBatch, PairResult, LANES};
+use super::kernel::{PairBatch, PairResult, LANES};
 use super::lanes::{self, Geo, Kin, Near, Record, Touch};
 use super::mass::BodyTemplate;
 use super::material::{MaterialId, MaterialSet};
@@ -2273,8 +2273,7 @@ fn contact_chunk(
             let Touch { pair: q, sphere: k } = group[l.min(group.len() - 1)];
             ((s0 + k as usize) as u32, pj[base + q as usize], q)
         });
-        lanes::fill(&mut batch, &picked, geo, kin, hist, mats);
-        kernel::evaluate(&batch, dt, &mut res);
+        lanes::fill_evaluate(&mut batch, &picked, geo, kin, hist, mats, dt, &mut res);
         let to = Window {
             acc,
             pj: &pj[base..],
