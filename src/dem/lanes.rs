@@ -6,11 +6,11 @@
 //! (centre and radius, read for every listed pair) and [`Kin`] (velocity, angular
 //! velocity, inverse mass and material: one 64-byte cache line, read for pairs that
 //! touch). [`fill_evaluate`] copies eight touching pairs into the lanes of a
-//! [`PairBatch`] and has the kernel evaluate them. On a CPU with AVX-512 it loads each record whole and transposes
-//! eight of them in registers (eight `Kin` lines become the eight lane vectors of
-//! `v`, `w` and the inverse mass; eight `Geo` records the lanes of the centre and
-//! radius), instead of 27 scalar loads and stores per pair; elsewhere it copies field
-//! by field. Both only move bits (the centre difference is one subtraction per lane,
+//! [`PairBatch`] and has the kernel evaluate them. On a CPU with AVX-512 it loads each
+//! record whole and transposes eight of them in registers (eight `Kin` lines become the
+//! eight lane vectors of `v`, `w` and the inverse mass; eight `Geo` records the lanes of
+//! the centre and radius), instead of 27 scalar loads and stores per pair; elsewhere it
+//! copies field by field. Both only move bits (the centre difference is one subtraction per lane,
 //! as in the scalar law), so the batch is bitwise the same either way; a unit test
 //! holds the two to that.
 
@@ -191,8 +191,8 @@ pub(crate) struct NearSelection<'a> {
 /// each pair's spring, which the pairs' evaluation reads next.
 ///
 /// On a CPU with AVX-512 it tests eight pairs at once (eight records of each side
-/// transposed in registers, as [`fill_evaluate`] does; the touching ones compressed into one
-/// store); elsewhere one by one. The arithmetic is the scalar test's, lane by lane
+/// transposed in registers, as [`fill_evaluate`] does; the touching ones compressed into
+/// one store); elsewhere one by one. The arithmetic is the scalar test's, lane by lane
 /// (`(dx^2 + dy^2) + dz^2 < (ri + rj)^2`), so both find the same pairs; a unit test holds
 /// the two to that.
 ///
