@@ -219,6 +219,9 @@ pub struct Pipeline {
     /// one thread and 110 s on two, while `spheres-20k` runs 1.95 times faster on two. The
     /// results are the same bits either way.
     pub serial_below: usize,
+    /// Finish groups of plain spheres eight at a time where the CPU has AVX-512 (default
+    /// true; the same bits either way: off, the unit test's reference).
+    pub(crate) finish_lanes: bool,
     /// Most blocks a chunk's far shares are kept in, by the spheres they are for (default
     /// [`FAR_BLOCKS`]): one block per chunk of spheres up to this many chunks, so that a body
     /// looks only at its own chunks' shares; wider blocks beyond, so that the lists of all
@@ -264,6 +267,7 @@ impl Pipeline {
             stats: EngineStats::default(),
             profile: false,
             serial_below: SERIAL_BELOW,
+            finish_lanes: true,
             far_blocks: FAR_BLOCKS,
             near_margin: NEAR_MARGIN,
         }
@@ -704,7 +708,7 @@ impl Pipeline {
                 dt,
                 want_energy,
             };
-            let (inputs, group_views) = body_views_of(
+            let (mut inputs, group_views) = body_views_of(
                 bodies,
                 spheres,
                 templates,
@@ -715,6 +719,7 @@ impl Pipeline {
                 (dt, limit),
                 moves,
             );
+            inputs.lanes = self.finish_lanes;
             let plan = SweepPlan {
                 lowest: &lowest,
                 group_first: &group_first,
@@ -988,6 +993,8 @@ struct BodyInputs<'a> {
     /// Largest allowed displacement in one step [m].
     limit: Real,
     moves: Moves,
+    /// Whether [`finish_group`] may take plain spheres eight at a time.
+    lanes: bool,
 }
 
 /// A run of consecutive bodies and their spheres, as the body passes change them:
@@ -1085,6 +1092,7 @@ fn body_views_of<'a>(
         half: 0.5 * dt,
         limit,
         moves,
+        lanes: true,
     };
     (inputs, views)
 }
@@ -1327,7 +1335,24 @@ fn finish_group(inp: &BodyInputs, m: &mut BodiesMut, sums: &Sums) -> BodyFlag {
     let half = inp.half;
     let sphere0 = m.sphere0 as u32;
     let mut far = sums.far.partition_point(|&(j, _)| j < sphere0);
-    for k in 0..m.x.len() {
+    // A group of plain spheres only (one sphere per body: each body is a plain sphere),
+    // moved with the pass, goes eight bodies at a time on a CPU with AVX-512 (see
+    // [`finish_plain8_avx512`]), but for the blocks it leaves to the loop below.
+    let plain8 = inp.lanes && kick && drift && m.px.len() == m.x.len() && has_avx512();
+    let mut k = 0;
+    while k < m.x.len() {
+        #[cfg(target_arch = "x86_64")]
+        {
+            // SAFETY: the CPU has AVX-512F (`plain8`), and bodies `k..k + 8` are plain
+            // spheres of the group, moved with the pass.
+            if plain8
+                && k + LANES <= m.x.len()
+                && unsafe { finish_plain8_avx512(inp, m, k, sums, far, &mut flag) }
+            {
+                k += LANES;
+                continue;
+            }
+        }
         let i = m.body0 + k;
         let s0 = inp.first[i] as usize;
         let single = inp.count[i] == 1;
@@ -1381,6 +1406,7 @@ fn finish_group(inp: &BodyInputs, m: &mut BodiesMut, sums: &Sums) -> BodyFlag {
             // the step that ends the run (one without a drift), so they are not stored
             // here (stores to lines not in cache).
             kick_drift_plain(inp, m, k, s0, fb, tb, &mut flag);
+            k += 1;
             continue;
         }
         m.f[k] = fb;
@@ -1390,6 +1416,7 @@ fn finish_group(inp: &BodyInputs, m: &mut BodiesMut, sums: &Sums) -> BodyFlag {
             m.l[k] += tb * half;
             if drift {
                 // Moved below (its angular velocity is the drift's).
+                k += 1;
                 continue;
             }
             // Full-step angular velocity from the full-step angular momentum.
@@ -1399,6 +1426,7 @@ fn finish_group(inp: &BodyInputs, m: &mut BodiesMut, sums: &Sums) -> BodyFlag {
                 m.q[k] * (m.q[k].inverse() * m.l[k]).component_mul(&inp.inv_inertia[i])
             };
         }
+        k += 1;
     }
     if kick && drift {
         // The other bodies' drift, in two passes: their free rotations (each a chain of
@@ -1420,6 +1448,214 @@ fn finish_group(inp: &BodyInputs, m: &mut BodiesMut, sums: &Sums) -> BodyFlag {
         }
     }
     flag
+}
+
+/// Whether the CPU has AVX-512F (and this is an x86_64 build).
+#[inline(always)]
+fn has_avx512() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx512f")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// [`finish_group`] for bodies `k..k + 8` of `m`, plain spheres moved with the pass, as
+/// eight lanes: their sums (own window, then the lower windows that reach them), gravity
+/// and damping, and [`kick_drift_plain`]'s kicks and drift, with the same operations in
+/// the same order per lane as the loop, so the same bits. Returns false, having changed
+/// nothing, for a block the loop must take: one across a chunk's border, one that a lower
+/// window reaches in part, or one with far shares (`far` is the first far share not
+/// below the block's first sphere).
+///
+/// # Safety
+/// The CPU must have AVX-512F, and bodies `k..k + 8` must be plain spheres of `m` (one
+/// sphere each, the group's spheres `k..k + 8`), moved with the pass.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn finish_plain8_avx512(
+    inp: &BodyInputs,
+    m: &mut BodiesMut,
+    k: usize,
+    sums: &Sums,
+    far: usize,
+    flag: &mut BodyFlag,
+) -> bool {
+    use std::arch::x86_64::*;
+    let s = m.sphere0 + k;
+    let c = s / SPHERE_CHUNK;
+    if (s + LANES - 1) / SPHERE_CHUNK != c
+        || sums
+            .far
+            .get(far)
+            .is_some_and(|&(j, _)| (j as usize) < s + LANES)
+    {
+        return false;
+    }
+    let lowest = sums.lowest[c - sums.base];
+    for d in lowest..c {
+        let (len, at) = (sums.shares[d - sums.base].len(), s - d * SPHERE_CHUNK);
+        if at < len && at + LANES > len {
+            return false;
+        }
+    }
+    let i = m.body0 + k;
+    debug_assert!((0..LANES)
+        .all(|l| inp.first[i + l] as usize == s + l && inp.count[i + l] == 1 && inp.iso[i + l]));
+    // Lane l of each: the sums of sphere s + l, by component (force, torque, 0, 0).
+    // SAFETY: a PairOut is eight f64s on a 64-byte boundary, and the eight are in the
+    // window (checked above, or by the indexing).
+    let rows = |w: &[PairOut], at: usize| -> [__m512d; 8] {
+        let w = &w[at..at + LANES];
+        lanes::transpose_8x8(std::array::from_fn(|l| unsafe {
+            _mm512_load_pd((&w[l] as *const PairOut).cast())
+        }))
+    };
+    let mut sum = rows(sums.shares[c - sums.base], s - c * SPHERE_CHUNK);
+    for d in lowest..c {
+        let (w, at) = (sums.shares[d - sums.base], s - d * SPHERE_CHUNK);
+        if at < w.len() {
+            let o = rows(w, at);
+            for (a, b) in sum.iter_mut().zip(o).take(6) {
+                *a = _mm512_add_pd(*a, b);
+            }
+        }
+    }
+    let zero = _mm512_setzero_pd();
+    let splat = _mm512_set1_pd;
+    // SAFETY (all loads below): bodies and spheres i..i + 8 (s..s + 8) are the group's.
+    let mass = unsafe { _mm512_loadu_pd(inp.mass.as_ptr().add(i)) };
+    // A Vector is three f64s: component `e` of eight consecutive ones.
+    let stride = _mm256_setr_epi32(0, 3, 6, 9, 12, 15, 18, 21);
+    let gather3 = |v: &[Vector], from: usize| -> [__m512d; 3] {
+        let base = v[from..from + LANES].as_ptr().cast::<f64>();
+        std::array::from_fn(|e| unsafe { _mm512_i32gather_pd::<8>(stride, base.add(e)) })
+    };
+    // Ask for the angular momenta, inverse inertias and masses two blocks on (the body
+    // arrays stream from memory: the first gather, waited on, took a seventh of the time
+    // here).
+    let on = (k + 2 * LANES).min(m.l.len() - 1);
+    let ion = (i + 2 * LANES).min(inp.mass.len() - 1);
+    for e in 0..3 {
+        prefetch(&m.l[(on + 3 * e).min(m.l.len() - 1)]);
+        prefetch(&inp.inv_inertia[(ion + 3 * e).min(inp.mass.len() - 1)]);
+    }
+    prefetch(&inp.mass[ion]);
+    let l0 = gather3(m.l, k);
+    // SAFETY: as `gather3`'s first component.
+    let inv_inertia =
+        unsafe { _mm512_i32gather_pd::<8>(stride, inp.inv_inertia[i..i + LANES].as_ptr().cast()) };
+    // SAFETY: a Kin is eight f64 slots on a 64-byte boundary, a Geo four f64s.
+    let kin = lanes::transpose_8x8(std::array::from_fn(|l| unsafe {
+        _mm512_load_pd(inp.kin[s + l].as_ptr().cast())
+    }));
+    let geo: [__m512d; 8] = lanes::transpose_8x8(std::array::from_fn(|l| unsafe {
+        _mm512_castpd256_pd512(_mm256_loadu_pd(inp.geo[s + l].as_ptr().cast()))
+    }));
+    let g = [
+        inp.moves.gravity.x,
+        inp.moves.gravity.y,
+        inp.moves.gravity.z,
+    ];
+    let visc = inp.moves.visc;
+    let (half, dt) = (splat(inp.half), splat(inp.dt));
+    // fb = 0 + fs + gravity m (- v (visc m)); tb = 0 + ts (- l visc).
+    let mut f: [__m512d; 3] = std::array::from_fn(|e| {
+        _mm512_add_pd(
+            _mm512_add_pd(zero, sum[e]),
+            _mm512_mul_pd(splat(g[e]), mass),
+        )
+    });
+    let mut t: [__m512d; 3] = std::array::from_fn(|e| _mm512_add_pd(zero, sum[3 + e]));
+    if visc > 0.0 {
+        let vm = _mm512_mul_pd(splat(visc), mass);
+        for e in 0..3 {
+            f[e] = _mm512_sub_pd(f[e], _mm512_mul_pd(kin[e], vm));
+            t[e] = _mm512_sub_pd(t[e], _mm512_mul_pd(l0[e], splat(visc)));
+        }
+    }
+    // The kicks and drift of [`kick_drift_plain`].
+    let hm = _mm512_mul_pd(half, kin[6]);
+    let mut v: [__m512d; 3] =
+        std::array::from_fn(|e| _mm512_add_pd(kin[e], _mm512_mul_pd(f[e], hm)));
+    let mut l: [__m512d; 3] =
+        std::array::from_fn(|e| _mm512_add_pd(l0[e], _mm512_mul_pd(t[e], half)));
+    for e in 0..3 {
+        v[e] = _mm512_add_pd(v[e], _mm512_mul_pd(f[e], hm));
+    }
+    let step: [__m512d; 3] = std::array::from_fn(|e| _mm512_mul_pd(v[e], dt));
+    let x: [__m512d; 3] = std::array::from_fn(|e| _mm512_add_pd(geo[e], step[e]));
+    for e in 0..3 {
+        l[e] = _mm512_add_pd(l[e], _mm512_mul_pd(t[e], half));
+    }
+    let w: [__m512d; 3] = std::array::from_fn(|e| _mm512_mul_pd(l[e], inv_inertia));
+    let d2 = _mm512_add_pd(
+        _mm512_add_pd(
+            _mm512_mul_pd(step[0], step[0]),
+            _mm512_mul_pd(step[1], step[1]),
+        ),
+        _mm512_mul_pd(step[2], step[2]),
+    );
+    // [`raise`]'s tests: x 0 is 0 for a finite x, NaN otherwise.
+    let zeros = |a: &[__m512d; 3]| {
+        _mm512_add_pd(
+            _mm512_add_pd(_mm512_mul_pd(a[0], zero), _mm512_mul_pd(a[1], zero)),
+            _mm512_mul_pd(a[2], zero),
+        )
+    };
+    let bad = _mm512_add_pd(_mm512_add_pd(zeros(&v), zeros(&x)), zeros(&l));
+    let limit = splat(inp.limit);
+    let raised = _mm512_cmp_pd_mask::<_CMP_NEQ_UQ>(bad, zero)
+        | _mm512_cmp_pd_mask::<_CMP_GT_OQ>(d2, _mm512_mul_pd(limit, limit));
+    // The records and angular momenta back, one row per lane.
+    let geo_rows = lanes::transpose_8x8([x[0], x[1], x[2], geo[3], zero, zero, zero, zero]);
+    let kin_rows = lanes::transpose_8x8([v[0], v[1], v[2], w[0], w[1], w[2], kin[6], kin[7]]);
+    let lane = |a: &[__m512d; 3], l: usize| {
+        let mut out = [[0.0; LANES]; 3];
+        for (o, a) in out.iter_mut().zip(a) {
+            // SAFETY: eight f64s into eight.
+            unsafe { _mm512_storeu_pd(o.as_mut_ptr(), *a) };
+        }
+        Vector::new(out[0][l], out[1][l], out[2][l])
+    };
+    let base = m.l[k..k + LANES].as_mut_ptr().cast::<f64>();
+    for (e, le) in l.iter().enumerate() {
+        // SAFETY: the eight angular momenta are this group's, and this thread's alone.
+        unsafe { _mm512_i32scatter_pd::<8>(base.add(e), stride, *le) };
+    }
+    for ln in 0..LANES {
+        // SAFETY: its own records, read above; this thread alone writes them, after every
+        // read of them in the pass (see [`Pipeline::forces`]).
+        unsafe {
+            _mm256_storeu_pd(
+                inp.geo[s + ln].as_ptr().cast(),
+                _mm512_castpd512_pd256(geo_rows[ln]),
+            );
+            _mm512_store_pd(inp.kin[s + ln].as_ptr().cast(), kin_rows[ln]);
+        }
+    }
+    if raised == 0 {
+        // Every lane finite: the largest step is the lanes' largest, in any order.
+        flag.max_step2 = flag.max_step2.max(_mm512_reduce_max_pd(d2));
+    } else {
+        for ln in 0..LANES {
+            let step = lane(&step, ln);
+            flag.max_step2 = flag.max_step2.max(step.norm_squared());
+            raise(
+                flag,
+                i + ln,
+                &lane(&v, ln),
+                &lane(&x, ln),
+                &lane(&l, ln),
+                step,
+                inp.limit,
+            );
+        }
+    }
+    true
 }
 
 /// The blow-up flags of a drift, merged over its runs of bodies in body order.
@@ -2617,6 +2853,137 @@ mod tests {
             // Some shares went beyond the window, most into it.
             assert!(beyond > 100 && beyond < 1500, "beyond: {beyond}");
         }
+    }
+
+    /// 3,000 spheres (and, with `trios`, clumps of three among them) laid in layers of
+    /// 12 x 12 sites `gap` diameters apart (ordered in space), moving along x at random up
+    /// to `speed` [m/s], on a floor, with viscous damping `visc`.
+    fn layered(trios: bool, gap: Real, speed: Real, visc: Real) -> World {
+        let mut world = World::new(crate::dem::WorldParams {
+            viscous_damping: visc,
+            ..Default::default()
+        });
+        let grain = world
+            .add_material(crate::dem::Material {
+                name: "grain".to_string(),
+                young: 1.0e7,
+                poisson: 0.3,
+                density: 1000.0,
+                friction: 0.5,
+                restitution: 0.5,
+            })
+            .expect("a valid material");
+        let d = 1.0e-3;
+        world.add_wall(crate::dem::Wall::new(
+            "floor",
+            crate::dem::WallShape::Plane {
+                normal: Vector::new(0.0, 0.0, 1.0),
+            },
+            grain,
+            Vector::zeros(),
+        ));
+        let shape = crate::dem::Shape::sphere(d);
+        let sphere = world.add_template(crate::dem::BodyTemplate::new(&shape, 1000.0));
+        let a = gap * d;
+        let trio: Vec<_> = (0..3)
+            .map(|k| crate::dem::SphereSpec::new(Vector::new(k as Real * d, 0.0, 0.0), 0.5 * d))
+            .collect();
+        let trio = crate::dem::Shape::custom("trio", trio).expect("a valid clump");
+        let trio = world.add_template(crate::dem::BodyTemplate::new(&trio, 1000.0));
+        // Its spheres touch: at 0.99 d, the first and last of three sites overlap them.
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
+        let mut spheres = 0;
+        'fill: for layer in 0.. {
+            for site in 0..144 {
+                let (col, row) = (site % 12, site / 12);
+                // A trio on the first three sites of every fourth row of every third layer.
+                let clump = trios && layer % 3 == 1 && row % 4 == 0;
+                if clump && col > 0 && col < 3 {
+                    continue;
+                }
+                if spheres >= 3000 {
+                    break 'fill;
+                }
+                let x = if clump && col == 0 {
+                    d
+                } else {
+                    col as Real * a
+                };
+                let at = Vector::new(x, row as Real * a, (0.5 + gap * layer as Real) * d);
+                let mut state = crate::dem::BodyState::at(at);
+                state.velocity = Vector::new(rng.random_range(-speed..speed), 0.0, 0.0);
+                let clump = clump && col == 0;
+                world.add_body(if clump { trio } else { sphere }, grain, state);
+                spheres += if clump { 3 } else { 1 };
+            }
+        }
+        world
+    }
+
+    /// Plain spheres finished eight at a time ([`finish_plain8_avx512`]) step to the same
+    /// bits as one at a time: in a dense bed (windows reaching the chunk above) with
+    /// clumps among the spheres (groups that mix them go one at a time) and without, with
+    /// and without viscous damping, in a granular gas (shares in the far lists: blocks
+    /// left to the loop), on one thread and on two, by one run and by single steps; and
+    /// a step too long is raised for the same body.
+    #[test]
+    fn plain_spheres_in_lanes_step_to_the_same_bits() {
+        if !has_avx512() {
+            eprintln!("no AVX-512 on this CPU: only the loop runs");
+            return;
+        }
+        let beds = [
+            (true, 0.99, 0.1, 0.0),
+            (false, 0.99, 0.1, 0.0),
+            (false, 0.99, 0.1, 5.0),
+            (false, 1.3, 3.0, 0.0),
+        ];
+        for (b, &(trios, gap, speed, visc)) in beds.iter().enumerate() {
+            let world = layered(trios, gap, speed, visc);
+            for threads in [1, 2] {
+                let stepped = |lanes: bool| {
+                    let mut w = world.clone();
+                    let mut p = Pipeline::new(threads);
+                    p.serial_below = 0;
+                    p.finish_lanes = lanes;
+                    p.run(&mut w, 60).expect("no blow-up");
+                    for _ in 0..3 {
+                        p.step(&mut w).expect("no blow-up");
+                    }
+                    w
+                };
+                let (a, b2) = (stepped(false), stepped(true));
+                let bits = |w: &World| {
+                    let v =
+                        |x: &[Vector]| x.iter().map(|v| v.map(Real::to_bits)).collect::<Vec<_>>();
+                    (
+                        v(&w.bodies.position),
+                        v(&w.bodies.velocity),
+                        v(&w.bodies.angular_momentum),
+                        v(&w.bodies.angular_velocity),
+                        v(&w.bodies.force),
+                        v(&w.bodies.torque),
+                        v(&w.spheres.position),
+                    )
+                };
+                assert!(
+                    bits(&a) == bits(&b2),
+                    "bed {b}, {threads} threads: bits differ"
+                );
+                assert_eq!(a.state_hash(), b2.state_hash());
+            }
+        }
+        // A limit on the step below the beds' steps: the first body past it is named.
+        let mut world = layered(false, 1.3, 3.0, 0.0);
+        world.params.max_step_displacement = 1e-4;
+        let raised = |lanes: bool| {
+            let mut w = world.clone();
+            let mut p = Pipeline::new(2);
+            p.serial_below = 0;
+            p.finish_lanes = lanes;
+            format!("{:?}", p.run(&mut w, 5).expect_err("a step too long"))
+        };
+        assert_eq!(raised(false), raised(true));
     }
 
     /// Parts that take the fronts of their ranges and, done, the upper halves of the
