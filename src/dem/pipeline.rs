@@ -1541,7 +1541,7 @@ unsafe fn finish_plain8_avx512(
     let ion = (i + 2 * LANES).min(inp.mass.len() - 1);
     for e in 0..3 {
         prefetch(&m.l[(on + 3 * e).min(m.l.len() - 1)]);
-        prefetch(&inp.inv_inertia[(ion + 3 * e).min(inp.mass.len() - 1)]);
+        prefetch(&inp.inv_inertia[(ion + 3 * e).min(inp.inv_inertia.len() - 1)]);
     }
     prefetch(&inp.mass[ion]);
     let l0 = gather3(m.l, k);
