@@ -27,6 +27,7 @@
 
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Mutex, OnceLock, PoisonError, RwLock};
+use std::time::Instant;
 
 use rayon::prelude::*;
 
@@ -232,6 +233,9 @@ pub struct Pipeline {
     /// tests the whole neighbour list every step): see [`super::neighbor`]. The results are
     /// the same bits for any value.
     pub near_margin: Real,
+    /// What the in-order pass took per chunk, and how late each thread started, for the
+    /// next pass's cut (see [`PassTimes`]).
+    pass_times: PassTimes,
 }
 
 /// Default [`Pipeline::near_margin`]. On the settled spheres-20k bed the near lists hold
@@ -270,6 +274,7 @@ impl Pipeline {
             finish_lanes: true,
             far_blocks: FAR_BLOCKS,
             near_margin: NEAR_MARGIN,
+            pass_times: PassTimes::default(),
         }
     }
 
@@ -619,10 +624,11 @@ impl Pipeline {
         let lowest = lowest_reaching(&world.contacts.chunk_top, n_chunks);
         // On a single thread one sweep takes every chunk in order, and finishes each group
         // of bodies as soon as the chunks giving its spheres shares are done. On several,
-        // each thread starts on its own range of chunks (an equal cut) and takes them in
-        // order; one done with its range takes over the upper half of the largest range
-        // left, so a thread held up (on a busy host, a virtual CPU taken away) holds up no
-        // more than half of what it had left. The thread that completes the last chunk a
+        // each thread starts on its own range of chunks (cut where the last passes' times
+        // say the threads end together: see [`PassTimes`]) and takes them in order; one
+        // done with its range takes over the upper half of the largest range left, so a
+        // thread held up (on a busy host, a virtual CPU taken away) holds up no more than
+        // half of what it had left. The thread that completes the last chunk a
         // group needs finishes that group (see [`work_in_order`]). Each thread then keeps
         // what its chunks write (sums, springs, records, bodies) in its own core's cache,
         // but for the groups at the cuts: taking the chunks from one shared counter, which
@@ -730,24 +736,26 @@ impl Pipeline {
             if in_order {
                 let state = InOrder::new(
                     &plan,
-                    threads,
+                    self.pass_times.cut(n_chunks, threads),
                     self.shares.iter_mut().zip(self.far.iter_mut()),
                     hist_pieces.into_iter().zip(flag_pieces).zip(wh_pieces),
                     near_pieces,
                     group_views,
                 );
+                let t_pass = Instant::now();
                 let out: Vec<InOrderDone> = self
                     .touching
                     .par_iter_mut()
                     .enumerate()
                     .with_max_len(1)
-                    .map(|(part, t)| work_in_order(&cx, &inputs, &plan, &state, part, t))
+                    .map(|(part, t)| work_in_order(&cx, &inputs, &plan, &state, part, t, t_pass))
                     .collect();
+                self.pass_times.learn(n_chunks, &out);
                 // The buffers back, one per chunk, whichever chunk each served.
                 let mut bufs = Vec::new();
-                for (flags, held) in out {
-                    body_flags.extend(flags);
-                    bufs.extend(held);
+                for done in out {
+                    body_flags.extend(done.flags);
+                    bufs.extend(done.held);
                 }
                 for (c, done) in state.done.into_iter().enumerate() {
                     let done = done.into_inner().expect("every chunk is taken");
@@ -1873,6 +1881,9 @@ struct InOrder<'s, 'b> {
     /// Per part of the pass, the chunks it has still to take, `front..back` (see
     /// [`ChunkRange`]).
     ranges: Vec<AtomicU64>,
+    /// How many parts have started, and how many have ended.
+    started: AtomicUsize,
+    ended: AtomicUsize,
     chunks: Vec<Mutex<Option<ChunkWork<'s>>>>,
     done: Vec<OnceLock<ChunkDone>>,
     groups: Vec<Mutex<Option<BodiesMut<'b>>>>,
@@ -1891,7 +1902,7 @@ impl<'s, 'b> InOrder<'s, 'b> {
     /// (one per chunk), in `parts` parts.
     fn new<'a>(
         plan: &SweepPlan,
-        parts: usize,
+        ranges: Vec<AtomicU64>,
         bufs: impl Iterator<Item = (&'a mut Vec<PairOut>, &'a mut FarShares)>,
         pieces: impl Iterator<Item = ((&'s mut [Vector], &'s mut [bool]), &'s mut [Vector])>,
         near: impl Iterator<Item = &'s mut NearChunk>,
@@ -1929,7 +1940,9 @@ impl<'s, 'b> InOrder<'s, 'b> {
             }
         }
         InOrder {
-            ranges: ChunkRange::cut(n, parts),
+            ranges,
+            started: AtomicUsize::new(0),
+            ended: AtomicUsize::new(0),
             done: (0..n).map(|_| OnceLock::new()).collect(),
             groups: groups.into_iter().map(|g| Mutex::new(Some(g))).collect(),
             waiting: need
@@ -1941,6 +1954,33 @@ impl<'s, 'b> InOrder<'s, 'b> {
             last_reader,
             readers: readers.into_iter().map(AtomicUsize::new).collect(),
             chunks,
+        }
+    }
+}
+
+impl InOrder<'_, '_> {
+    /// Longest a part done with its chunks waits for the others [s].
+    const WAIT: f64 = 200e-6;
+
+    /// Spins, for at most [`InOrder::WAIT`], until the parts that have started have ended,
+    /// this one included (a part not started yet may be waiting for this thread). A thread
+    /// that waits for the others in the pool's idle loop instead soon sleeps, and is woken
+    /// for the next pass only some tens of microseconds after it starts.
+    fn wait_for_others(&self) {
+        let ended = self.ended.fetch_add(1, Ordering::AcqRel) + 1;
+        if ended >= self.started.load(Ordering::Acquire) {
+            return;
+        }
+        let t = Instant::now();
+        loop {
+            for _ in 0..64 {
+                std::hint::spin_loop();
+            }
+            if self.ended.load(Ordering::Acquire) >= self.started.load(Ordering::Acquire)
+                || t.elapsed().as_secs_f64() > InOrder::WAIT
+            {
+                return;
+            }
         }
     }
 }
@@ -2031,9 +2071,90 @@ impl ChunkRange {
     }
 }
 
-/// What a thread of the in-order pass leaves: the flags of the groups it finished, and the
-/// buffers it holds.
-type InOrderDone = (Vec<(usize, BodyFlag)>, Vec<Vec<PairOut>>);
+/// What a thread of the in-order pass leaves.
+struct InOrderDone {
+    /// The flags of the groups it finished.
+    flags: Vec<(usize, BodyFlag)>,
+    /// The buffers it holds.
+    held: Vec<Vec<PairOut>>,
+    /// Seconds it took over the contacts of a chunk, and over the finish of a group, by
+    /// the chunk (of the group).
+    times: Vec<(usize, f64)>,
+    /// Seconds from the start of the pass to its own start.
+    lag: f64,
+}
+
+/// What the in-order pass took per chunk, and how late each of its threads started, as
+/// running means over passes: the next pass cuts its chunks into ranges that these say
+/// end together (see [`PassTimes::cut`]). The chunks of a settled bed are not equal work:
+/// on spheres-20k the lower half of the chunks (the denser, loaded part of the bed, and
+/// the floor's contacts) took longer than the upper half, and the thread that started
+/// last (woken from sleep) started some tens of microseconds late. With an equal cut the
+/// thread done first waited on the other for about a chunk's time each step (a tenth of
+/// the pass); taking over ranges does not help when the other's last chunk is already
+/// taken. The cut decides only which thread does what: the results are the same bits.
+#[derive(Default)]
+struct PassTimes {
+    /// Per chunk, seconds: its contacts and the finish of its group [s].
+    chunk: Vec<f64>,
+    /// Per thread, seconds from the start of the pass to its own [s].
+    lag: Vec<f64>,
+}
+
+impl PassTimes {
+    /// Weight of the last pass in the running means: a few passes follow a change (a
+    /// thread held up by a busy host, a rebuilt list).
+    const LAST: f64 = 0.25;
+
+    /// Chunks `0..n` cut into `parts` ranges that end together by the running means
+    /// (each range takes the chunks whose midpoint falls before its share of the time); an
+    /// equal cut ([`ChunkRange::cut`]) before there are means for these chunks and parts.
+    fn cut(&self, n: usize, parts: usize) -> Vec<AtomicU64> {
+        if parts < 2 || self.chunk.len() != n || self.lag.len() != parts {
+            return ChunkRange::cut(n, parts);
+        }
+        let total = self.chunk.iter().sum::<f64>() + self.lag.iter().sum::<f64>();
+        let each = total / parts as f64;
+        let (mut front, mut c, mut done, mut goal) = (0, 0, 0.0, 0.0);
+        let mut ranges = Vec::with_capacity(parts);
+        for (t, lag) in self.lag.iter().enumerate() {
+            goal += each - lag;
+            if t + 1 == parts {
+                c = n;
+            }
+            while c < n && done + 0.5 * self.chunk[c] <= goal {
+                done += self.chunk[c];
+                c += 1;
+            }
+            ranges.push(AtomicU64::new(ChunkRange::pack(front, c)));
+            front = c;
+        }
+        ranges
+    }
+
+    /// Adds what the threads `out` of a pass over `n` chunks took to the running means
+    /// (which start anew for another number of chunks or threads).
+    fn learn(&mut self, n: usize, out: &[InOrderDone]) {
+        let fresh = self.chunk.len() != n || self.lag.len() != out.len();
+        if fresh {
+            self.chunk = vec![0.0; n];
+            self.lag = vec![0.0; out.len()];
+        }
+        let w = if fresh { 1.0 } else { PassTimes::LAST };
+        let mut took = vec![0.0; n];
+        for (t, done) in out.iter().enumerate() {
+            self.lag[t] += w * (done.lag - self.lag[t]);
+            for &(c, secs) in &done.times {
+                if let Some(sum) = took.get_mut(c) {
+                    *sum += secs;
+                }
+            }
+        }
+        for (mean, secs) in self.chunk.iter_mut().zip(took) {
+            *mean += w * (secs - *mean);
+        }
+    }
+}
 
 /// Part `part` of the in-order pass, on one thread (see [`Pipeline::forces`]): it takes
 /// the next chunk of its range (or, with its range done, of the upper half of the largest
@@ -2050,7 +2171,11 @@ fn work_in_order(
     st: &InOrder,
     part: usize,
     touching: &mut Vec<Touch>,
+    pass_start: Instant,
 ) -> InOrderDone {
+    let lag = pass_start.elapsed().as_secs_f64();
+    st.started.fetch_add(1, Ordering::AcqRel);
+    let mut times = Vec::new();
     let mut scratch = FarScratch::default();
     let mut flags = Vec::new();
     let (mut hot, mut cold): (Vec<Vec<PairOut>>, Vec<Vec<PairOut>>) = (Vec::new(), Vec::new());
@@ -2058,6 +2183,7 @@ fn work_in_order(
         let Some(slot) = st.chunks.get(c) else {
             break;
         };
+        let t_chunk = Instant::now();
         let work = slot.lock().ok().and_then(|mut w| w.take());
         let Some(ChunkWork {
             mut shares,
@@ -2084,6 +2210,7 @@ fn work_in_order(
             touched,
             near,
         );
+        times.push((c, t_chunk.elapsed().as_secs_f64()));
         let shares = RwLock::new(shares);
         let _ = st.done[c].set(ChunkDone { shares, far, stats });
         for g in c..=st.last_reader[c] {
@@ -2097,6 +2224,7 @@ fn work_in_order(
                 .iter()
                 .map(|d| d.get().expect("a counted-down chunk is done"))
                 .collect();
+            let t_group = Instant::now();
             let group = st.groups[g].lock().ok().and_then(|mut b| b.take());
             if let Some(mut group) = group.filter(|b| !b.x.is_empty()) {
                 let held: Vec<_> = done
@@ -2128,10 +2256,17 @@ fn work_in_order(
                     hot.push(std::mem::take(&mut *shares));
                 }
             }
+            times.push((g, t_group.elapsed().as_secs_f64()));
         }
     }
     hot.append(&mut cold);
-    (flags, hot)
+    st.wait_for_others();
+    InOrderDone {
+        flags,
+        held: hot,
+        times,
+        lag,
+    }
 }
 
 /// A chunk's far shares, by the block of [`ContactInputs::far_width`] spheres their sphere
@@ -2984,6 +3119,70 @@ mod tests {
             format!("{:?}", p.run(&mut w, 5).expect_err("a step too long"))
         };
         assert_eq!(raised(false), raised(true));
+    }
+
+    /// The cut of the in-order pass gives each thread the chunks that its start and the
+    /// running means of their times say end with the others'.
+    #[test]
+    fn cuts_end_together_by_the_means() {
+        let ranges = |times: &PassTimes, n, parts| -> Vec<(usize, usize)> {
+            times
+                .cut(n, parts)
+                .iter()
+                .map(|r| ChunkRange::unpack(r.load(Ordering::Relaxed)))
+                .collect()
+        };
+        // Without means (or with means for other chunks or threads): the equal cut.
+        let mut times = PassTimes::default();
+        assert_eq!(ranges(&times, 5, 2), [(0, 2), (2, 5)]);
+        times.chunk = vec![1.0; 4];
+        times.lag = vec![0.0; 2];
+        assert_eq!(ranges(&times, 5, 2), [(0, 2), (2, 5)]);
+        // A heavy chunk below: 2 + 1 against 1 + 1 + 1.
+        times.chunk = vec![2.0, 1.0, 1.0, 1.0, 1.0];
+        assert_eq!(ranges(&times, 5, 2), [(0, 2), (2, 5)]);
+        times.chunk = vec![3.0, 1.0, 1.0, 1.0, 1.0, 1.0];
+        assert_eq!(ranges(&times, 6, 2), [(0, 2), (2, 6)]);
+        // A thread starting late gets less: 2 late + 2 against 4.
+        times.chunk = vec![1.0; 6];
+        times.lag = vec![0.0, 2.0];
+        assert_eq!(ranges(&times, 6, 2), [(0, 4), (4, 6)]);
+        // Three threads, the middle one late by its whole share: it gets nothing.
+        times.chunk = vec![1.0; 6];
+        times.lag = vec![0.0, 3.0, 0.0];
+        assert_eq!(ranges(&times, 6, 3), [(0, 3), (3, 3), (3, 6)]);
+        // The means follow the passes: the first sets them, later ones move them a quarter.
+        let mut times = PassTimes::default();
+        let pass = |times: Vec<(usize, f64)>, lag| InOrderDone {
+            flags: Vec::new(),
+            held: Vec::new(),
+            times,
+            lag,
+        };
+        times.learn(
+            3,
+            &[
+                pass(vec![(0, 1.0), (1, 2.0)], 0.0),
+                pass(vec![(2, 4.0), (2, 4.0)], 1.0),
+            ],
+        );
+        assert_eq!(
+            (times.chunk.clone(), times.lag.clone()),
+            (vec![1.0, 2.0, 8.0], vec![0.0, 1.0])
+        );
+        times.learn(
+            3,
+            &[
+                pass(vec![(0, 5.0)], 4.0),
+                pass(vec![(1, 2.0), (2, 0.0)], 1.0),
+            ],
+        );
+        assert_eq!(
+            (times.chunk.clone(), times.lag.clone()),
+            (vec![2.0, 2.0, 6.0], vec![1.0, 1.0])
+        );
+        times.learn(2, &[pass(vec![(0, 5.0)], 4.0), pass(vec![(1, 2.0)], 1.0)]);
+        assert_eq!((times.chunk, times.lag), (vec![5.0, 2.0], vec![4.0, 1.0]));
     }
 
     /// Parts that take the fronts of their ranges and, done, the upper halves of the
