@@ -2133,25 +2133,33 @@ impl PassTimes {
     }
 
     /// Adds what the threads `out` of a pass over `n` chunks took to the running means
-    /// (which start anew for another number of chunks or threads).
+    /// (which start anew for another number of chunks or threads). A time the host made
+    /// long (a virtual CPU taken away for milliseconds, or a part left to run after
+    /// another on the same thread) would skew the next cuts for several passes: a chunk's
+    /// time counts for at most four times its mean (or the mean chunk's time, if more),
+    /// and a late start for at most the mean chunk's time (beyond that, the others take
+    /// over the late part's range anyway).
     fn learn(&mut self, n: usize, out: &[InOrderDone]) {
-        let fresh = self.chunk.len() != n || self.lag.len() != out.len();
-        if fresh {
-            self.chunk = vec![0.0; n];
-            self.lag = vec![0.0; out.len()];
-        }
-        let w = if fresh { 1.0 } else { PassTimes::LAST };
         let mut took = vec![0.0; n];
-        for (t, done) in out.iter().enumerate() {
-            self.lag[t] += w * (done.lag - self.lag[t]);
+        for done in out {
             for &(c, secs) in &done.times {
                 if let Some(sum) = took.get_mut(c) {
                     *sum += secs;
                 }
             }
         }
+        let fresh = self.chunk.len() != n || self.lag.len() != out.len();
+        if fresh {
+            self.chunk = took.clone();
+            self.lag = vec![0.0; out.len()];
+        }
+        let w = if fresh { 1.0 } else { PassTimes::LAST };
+        let per_chunk = self.chunk.iter().sum::<f64>() / n.max(1) as f64;
         for (mean, secs) in self.chunk.iter_mut().zip(took) {
-            *mean += w * (secs - *mean);
+            *mean += w * (secs.min((4.0 * *mean).max(per_chunk)) - *mean);
+        }
+        for (mean, done) in self.lag.iter_mut().zip(out) {
+            *mean += w * (done.lag.min(per_chunk) - *mean);
         }
     }
 }
@@ -3162,27 +3170,29 @@ mod tests {
         times.learn(
             3,
             &[
-                pass(vec![(0, 1.0), (1, 2.0)], 0.0),
+                pass(vec![(0, 2.0), (1, 2.0)], 0.0),
                 pass(vec![(2, 4.0), (2, 4.0)], 1.0),
             ],
         );
         assert_eq!(
             (times.chunk.clone(), times.lag.clone()),
-            (vec![1.0, 2.0, 8.0], vec![0.0, 1.0])
+            (vec![2.0, 2.0, 8.0], vec![0.0, 1.0])
         );
+        // A chunk's time counts for at most four times its mean (10 as 8), a late start
+        // for at most a mean chunk's time (6 as 4).
         times.learn(
             3,
             &[
-                pass(vec![(0, 5.0)], 4.0),
+                pass(vec![(0, 10.0)], 6.0),
                 pass(vec![(1, 2.0), (2, 0.0)], 1.0),
             ],
         );
         assert_eq!(
             (times.chunk.clone(), times.lag.clone()),
-            (vec![2.0, 2.0, 6.0], vec![1.0, 1.0])
+            (vec![3.5, 2.0, 6.0], vec![1.0, 1.0])
         );
         times.learn(2, &[pass(vec![(0, 5.0)], 4.0), pass(vec![(1, 2.0)], 1.0)]);
-        assert_eq!((times.chunk, times.lag), (vec![5.0, 2.0], vec![4.0, 1.0]));
+        assert_eq!((times.chunk, times.lag), (vec![5.0, 2.0], vec![3.5, 1.0]));
     }
 
     /// Parts that take the fronts of their ranges and, done, the upper halves of the
