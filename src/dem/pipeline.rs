@@ -2170,8 +2170,10 @@ impl PassTimes {
 /// for which that chunk was the last one needed, while the chunk's sums are in cache. The
 /// shares of a group's spheres are summed in the same order whichever thread finishes it.
 /// The window of a chunk that no group reads any more serves this thread's next chunk,
-/// still in cache (its cold buffer is set aside). Returns the flags of the groups this
-/// thread finished, and the buffers it holds.
+/// still in cache (its cold buffer is set aside). Done, it waits for the parts still at
+/// work ([`InOrder::wait_for_others`]), and returns the flags of the groups it finished,
+/// the buffers it holds, and its times (how late it started after `pass_start`, and what
+/// each chunk and group took) for the next cut.
 fn work_in_order(
     cx: &ContactInputs,
     inp: &BodyInputs,
