@@ -1899,7 +1899,8 @@ struct InOrder<'s, 'b> {
 
 impl<'s, 'b> InOrder<'s, 'b> {
     /// The pass over the chunks' buffers `bufs`, their pieces and the groups of bodies
-    /// (one per chunk), in `parts` parts.
+    /// (one per chunk), in as many parts as `ranges` (each part's chunks to start with:
+    /// see [`PassTimes::cut`]).
     fn new<'a>(
         plan: &SweepPlan,
         ranges: Vec<AtomicU64>,
