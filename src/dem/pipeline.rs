@@ -1536,11 +1536,14 @@ unsafe fn finish_plain8_avx512(
     let splat = _mm512_set1_pd;
     // SAFETY (all loads below): bodies and spheres i..i + 8 (s..s + 8) are the group's.
     let mass = unsafe { _mm512_loadu_pd(inp.mass.as_ptr().add(i)) };
-    // A Vector is three f64s: component `e` of eight consecutive ones.
-    let stride = _mm256_setr_epi32(0, 3, 6, 9, 12, 15, 18, 21);
-    let gather3 = |v: &[Vector], from: usize| -> [__m512d; 3] {
-        let base = v[from..from + LANES].as_ptr().cast::<f64>();
-        std::array::from_fn(|e| unsafe { _mm512_i32gather_pd::<8>(stride, base.add(e)) })
+    // A Vector is three f64s: eight consecutive ones are 24 f64s, loaded as three vectors
+    // and sorted into components by permutes, and stored back the same way. Gathers and
+    // scatters with a stride of 3 did the same: the permutes made the spheres-20k step
+    // about 4 % faster (in one process, switched every 50 steps).
+    let split3 = |v: &[Vector], from: usize| -> [__m512d; 3] {
+        let v = &v[from..from + LANES];
+        // SAFETY: eight Vectors are 24 contiguous f64s (`repr(C)` of three each).
+        unsafe { vectors_to_lanes(v.as_ptr().cast()) }
     };
     // Ask for the angular momenta, inverse inertias and masses two blocks on (the body
     // arrays stream from memory: the first gather, waited on, took a seventh of the time
@@ -1552,10 +1555,9 @@ unsafe fn finish_plain8_avx512(
         prefetch(&inp.inv_inertia[(ion + 3 * e).min(inp.inv_inertia.len() - 1)]);
     }
     prefetch(&inp.mass[ion]);
-    let l0 = gather3(m.l, k);
-    // SAFETY: as `gather3`'s first component.
-    let inv_inertia =
-        unsafe { _mm512_i32gather_pd::<8>(stride, inp.inv_inertia[i..i + LANES].as_ptr().cast()) };
+    let l0 = split3(m.l, k);
+    // Isotropic: the first principal moment stands for all three.
+    let [inv_inertia, _, _] = split3(inp.inv_inertia, i);
     // SAFETY: a Kin is eight f64 slots on a 64-byte boundary, a Geo four f64s.
     let kin = lanes::transpose_8x8(std::array::from_fn(|l| unsafe {
         _mm512_load_pd(inp.kin[s + l].as_ptr().cast())
@@ -1629,11 +1631,10 @@ unsafe fn finish_plain8_avx512(
         }
         Vector::new(out[0][l], out[1][l], out[2][l])
     };
-    let base = m.l[k..k + LANES].as_mut_ptr().cast::<f64>();
-    for (e, le) in l.iter().enumerate() {
-        // SAFETY: the eight angular momenta are this group's, and this thread's alone.
-        unsafe { _mm512_i32scatter_pd::<8>(base.add(e), stride, *le) };
-    }
+    let own_l = &mut m.l[k..k + LANES];
+    // SAFETY: the eight angular momenta are 24 contiguous f64s, this group's, and this
+    // thread's alone.
+    unsafe { lanes_to_vectors(own_l.as_mut_ptr().cast(), l) };
     for ln in 0..LANES {
         // SAFETY: its own records, read above; this thread alone writes them, after every
         // read of them in the pass (see [`Pipeline::forces`]).
@@ -1664,6 +1665,88 @@ unsafe fn finish_plain8_avx512(
         }
     }
     true
+}
+
+/// Eight consecutive three-component vectors at `p` (24 f64s), by component: lane `l` of
+/// `out[e]` is component `e` of vector `l`.
+///
+/// # Safety
+/// The CPU must have AVX-512F, and `p` must point to 24 readable f64s.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[inline]
+unsafe fn vectors_to_lanes(p: *const f64) -> [std::arch::x86_64::__m512d; 3] {
+    use std::arch::x86_64::*;
+    // m0 = x0 y0 z0 x1 y1 z1 x2 y2, m1 = z2 x3 y3 z3 x4 y4 z4 x5, m2 = y5 z5 x6 y6 z6 x7 y7 z7.
+    // SAFETY: the caller's contract.
+    let (m0, m1, m2) = unsafe {
+        (
+            _mm512_loadu_pd(p),
+            _mm512_loadu_pd(p.add(8)),
+            _mm512_loadu_pd(p.add(16)),
+        )
+    };
+    // Indices 0-7 pick from the first operand, 8-15 from the second; the first step fills
+    // lanes 0-4 or 0-5 from m0 and m1, the second the rest from m2.
+    let pick = |a: __m512d, idx: [i64; 8], b: __m512d| {
+        let [i0, i1, i2, i3, i4, i5, i6, i7] = idx;
+        _mm512_permutex2var_pd(a, _mm512_setr_epi64(i0, i1, i2, i3, i4, i5, i6, i7), b)
+    };
+    let x = pick(
+        pick(m0, [0, 3, 6, 9, 12, 15, 0, 0], m1),
+        [0, 1, 2, 3, 4, 5, 10, 13],
+        m2,
+    );
+    let y = pick(
+        pick(m0, [1, 4, 7, 10, 13, 0, 0, 0], m1),
+        [0, 1, 2, 3, 4, 8, 11, 14],
+        m2,
+    );
+    let z = pick(
+        pick(m0, [2, 5, 8, 11, 14, 0, 0, 0], m1),
+        [0, 1, 2, 3, 4, 9, 12, 15],
+        m2,
+    );
+    [x, y, z]
+}
+
+/// The inverse of [`vectors_to_lanes`]: stores lanes `v[0]`, `v[1]`, `v[2]` (components x,
+/// y, z of eight vectors) at `p` as eight consecutive three-component vectors.
+///
+/// # Safety
+/// The CPU must have AVX-512F, and `p` must point to 24 writable f64s.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[inline]
+unsafe fn lanes_to_vectors(p: *mut f64, v: [std::arch::x86_64::__m512d; 3]) {
+    use std::arch::x86_64::*;
+    let [x, y, z] = v;
+    let pick = |a: __m512d, idx: [i64; 8], b: __m512d| {
+        let [i0, i1, i2, i3, i4, i5, i6, i7] = idx;
+        _mm512_permutex2var_pd(a, _mm512_setr_epi64(i0, i1, i2, i3, i4, i5, i6, i7), b)
+    };
+    // x and y first (index 8 + l is y_l), then z (8 + l is z_l) into the slots left.
+    let m0 = pick(
+        pick(x, [0, 8, 0, 1, 9, 0, 2, 10], y),
+        [0, 1, 8, 3, 4, 9, 6, 7],
+        z,
+    );
+    let m1 = pick(
+        pick(x, [0, 3, 11, 0, 4, 12, 0, 5], y),
+        [10, 1, 2, 11, 4, 5, 12, 7],
+        z,
+    );
+    let m2 = pick(
+        pick(x, [13, 0, 6, 14, 0, 7, 15, 0], y),
+        [0, 13, 2, 3, 14, 5, 6, 15],
+        z,
+    );
+    // SAFETY: the caller's contract.
+    unsafe {
+        _mm512_storeu_pd(p, m0);
+        _mm512_storeu_pd(p.add(8), m1);
+        _mm512_storeu_pd(p.add(16), m2);
+    }
 }
 
 /// The blow-up flags of a drift, merged over its runs of bodies in body order.
@@ -3064,6 +3147,37 @@ mod tests {
             }
         }
         world
+    }
+
+    /// Eight vectors sorted into lanes by component and back are the vectors, component
+    /// by component.
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    fn vectors_to_lanes_and_back() {
+        if !has_avx512() {
+            eprintln!("no AVX-512 on this CPU: nothing to test");
+            return;
+        }
+        let v: Vec<Vector> = (0..8)
+            .map(|l| Vector::new(l as Real, 10.0 + l as Real, 20.0 + l as Real))
+            .collect();
+        // SAFETY: the CPU has AVX-512F; `v` and `back` are eight Vectors, 24 f64s each.
+        let (lanes, back) = unsafe {
+            let lanes = vectors_to_lanes(v.as_ptr().cast());
+            let mut back = vec![Vector::zeros(); 8];
+            lanes_to_vectors(back.as_mut_ptr().cast(), lanes);
+            let mut out = [[0.0; 8]; 3];
+            for (o, x) in out.iter_mut().zip(lanes) {
+                std::arch::x86_64::_mm512_storeu_pd(o.as_mut_ptr(), x);
+            }
+            (out, back)
+        };
+        for l in 0..8 {
+            for e in 0..3 {
+                assert_eq!(lanes[e][l], v[l][e], "lane {l}, component {e}");
+            }
+        }
+        assert_eq!(back, v);
     }
 
     /// Plain spheres finished eight at a time ([`finish_plain8_avx512`]) step to the same
