@@ -383,7 +383,7 @@ unsafe fn fill_evaluate_avx512(
 }
 
 /// Panics unless every index of `lanes` is in range (`i` and `j` of `geo` and `kin`, the
-/// history index of `hist`) and `hist` is short enough to gather from.
+/// history index of `hist`).
 #[cfg(target_arch = "x86_64")]
 fn check_lanes(lanes: &[Lane; LANES], geo: &[Record<Geo>], kin: &[Record<Kin>], hist: &[Vector]) {
     let n = geo.len().min(kin.len());
@@ -392,10 +392,6 @@ fn check_lanes(lanes: &[Lane; LANES], geo: &[Record<Geo>], kin: &[Record<Kin>], 
             .iter()
             .all(|&(i, j, h)| (i as usize) < n && (j as usize) < n && (h as usize) < hist.len()),
         "batch lane out of range"
-    );
-    assert!(
-        hist.len() < (i32::MAX / 3) as usize,
-        "history too long to gather"
     );
 }
 
@@ -443,7 +439,7 @@ fn set_coeffs(b: &mut PairBatch, l: usize, mats: &MaterialSet, mi: MaterialId, m
 ///
 /// # Safety
 /// The CPU must have AVX-512F, and every index of `lanes` must be in range: `i` and `j`
-/// of `geo` and `kin`, the history index of `hist` (whose length times 3 fits an `i32`).
+/// of `geo` and `kin`, the history index of `hist`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 #[inline]
@@ -497,23 +493,20 @@ unsafe fn fill_avx512(
     store(&mut b.inv_mj, kin_j[6]);
     store(&mut b.ri, geo_i[3]);
     store(&mut b.rj, geo_j[3]);
-    // The tangential springs: three gathers of one component each.
-    let h = _mm256_setr_epi32(
-        lanes[0].2 as i32,
-        lanes[1].2 as i32,
-        lanes[2].2 as i32,
-        lanes[3].2 as i32,
-        lanes[4].2 as i32,
-        lanes[5].2 as i32,
-        lanes[6].2 as i32,
-        lanes[7].2 as i32,
-    );
-    let h3 = _mm256_mullo_epi32(h, _mm256_set1_epi32(3));
-    for a in 0..3 {
-        let idx = _mm256_add_epi32(h3, _mm256_set1_epi32(a as i32));
-        // SAFETY: `h * 3 + a` indexes component `a` of `hist[h]`, in range.
-        let v = unsafe { _mm512_i32gather_pd::<8>(idx, hp) };
-        store(&mut b.h[a], v);
+    // The tangential springs: a row of three per lane, transposed (three gathers of one
+    // component each made the spheres-20k step about 4 % slower: in one process, switched
+    // every 50 steps, 6 runs of 6 on two threads and 2 of 2 on one).
+    let springs: [__m256d; LANES] = std::array::from_fn(|l| {
+        // SAFETY: `hist[h]` is in range; the mask loads its three f64s and no more.
+        unsafe {
+            _mm512_castpd512_pd256(_mm512_maskz_loadu_pd(
+                0b111,
+                hp.add(lanes[l].2 as usize * 3),
+            ))
+        }
+    });
+    for (h, v) in b.h.iter_mut().zip(transpose_8x4(springs)) {
+        store(h, v);
     }
     // The coefficients: one lookup when every lane has the same two materials (the common
     // case), else one per lane.
