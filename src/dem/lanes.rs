@@ -258,6 +258,7 @@ unsafe fn select_near_avx512(sel: NearSelection) -> usize {
         // SAFETY: a `Geo` is 4 f64s, `repr(C)` with no padding.
         unsafe { _mm256_loadu_pd((g as *const Geo).cast::<f64>()) }
     };
+    let last = n.saturating_sub(1);
     while e + LANES <= n {
         let mut gi = [_mm256_setzero_pd(); LANES];
         let mut gj = [_mm256_setzero_pd(); LANES];
@@ -265,8 +266,12 @@ unsafe fn select_near_avx512(sel: NearSelection) -> usize {
             let j = sel.pairs[e + l].partner as usize;
             gi[l] = load(geo[s0 + own[e + l] as usize].get());
             gj[l] = load(geo[j].get());
+            // Ask for the centre of the partner two batches on, as the one-by-one test
+            // does (its load, waited on, took most of this loop's time; asking made the
+            // spheres-20k step 1-2 % faster, in one process, switched every 50 steps).
+            super::pipeline::prefetch(&geo[sel.pairs[(e + l + 16).min(last)].partner as usize]);
             super::pipeline::prefetch(&kin[j]);
-            // And its spring, which the evaluation gathers (its load, waited on, took a
+            // And its spring, which the fill reads (its load, waited on, took a
             // third of the fill).
             super::pipeline::prefetch(&sel.hist[sel.pairs[e + l].pair() as usize]);
         }

@@ -1546,7 +1546,7 @@ unsafe fn finish_plain8_avx512(
         unsafe { vectors_to_lanes(v.as_ptr().cast()) }
     };
     // Ask for the angular momenta, inverse inertias and masses two blocks on (the body
-    // arrays stream from memory: the first gather, waited on, took a seventh of the time
+    // arrays stream from memory: the first load, waited on, took a seventh of the time
     // here).
     let on = (k + 2 * LANES).min(m.l.len() - 1);
     let ion = (i + 2 * LANES).min(inp.mass.len() - 1);
