@@ -194,7 +194,8 @@ pub(crate) struct NearSelection<'a> {
 /// the front of `touching`; returns how many touch (see [`NearSelection`]). A pair whose
 /// outcome changed has its tag and its flag in `flags` set, and its spring in `hist`
 /// cleared when it came apart. It asks early for each partner's kinematics in `kin` and
-/// each pair's spring, which the pairs' evaluation reads next.
+/// each pair's spring, which the pairs' evaluation reads next, and for the centres of the
+/// partners some pairs on, which it reads itself.
 ///
 /// On a CPU with AVX-512 it tests eight pairs at once (eight records of each side
 /// transposed in registers, as [`fill_evaluate`] does; the touching ones compressed into
