@@ -1686,12 +1686,7 @@ unsafe fn vectors_to_lanes(p: *const f64) -> [std::arch::x86_64::__m512d; 3] {
             _mm512_loadu_pd(p.add(16)),
         )
     };
-    // Indices 0-7 pick from the first operand, 8-15 from the second; the first step fills
-    // lanes 0-4 or 0-5 from m0 and m1, the second the rest from m2.
-    let pick = |a: __m512d, idx: [i64; 8], b: __m512d| {
-        let [i0, i1, i2, i3, i4, i5, i6, i7] = idx;
-        _mm512_permutex2var_pd(a, _mm512_setr_epi64(i0, i1, i2, i3, i4, i5, i6, i7), b)
-    };
+    // The first pick fills lanes 0-4 or 0-5 from m0 and m1, the second the rest from m2.
     let x = pick(
         pick(m0, [0, 3, 6, 9, 12, 15, 0, 0], m1),
         [0, 1, 2, 3, 4, 5, 10, 13],
@@ -1721,10 +1716,6 @@ unsafe fn vectors_to_lanes(p: *const f64) -> [std::arch::x86_64::__m512d; 3] {
 unsafe fn lanes_to_vectors(p: *mut f64, v: [std::arch::x86_64::__m512d; 3]) {
     use std::arch::x86_64::*;
     let [x, y, z] = v;
-    let pick = |a: __m512d, idx: [i64; 8], b: __m512d| {
-        let [i0, i1, i2, i3, i4, i5, i6, i7] = idx;
-        _mm512_permutex2var_pd(a, _mm512_setr_epi64(i0, i1, i2, i3, i4, i5, i6, i7), b)
-    };
     // x and y first (index 8 + l is y_l), then z (8 + l is z_l) into the slots left.
     let m0 = pick(
         pick(x, [0, 8, 0, 1, 9, 0, 2, 10], y),
@@ -1747,6 +1738,21 @@ unsafe fn lanes_to_vectors(p: *mut f64, v: [std::arch::x86_64::__m512d; 3]) {
         _mm512_storeu_pd(p.add(8), m1);
         _mm512_storeu_pd(p.add(16), m2);
     }
+}
+
+/// Lane `l` of the result is lane `idx[l]` of `a` (for 0-7) or lane `idx[l] - 8` of `b`
+/// (for 8-15).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[inline]
+fn pick(
+    a: std::arch::x86_64::__m512d,
+    idx: [i64; 8],
+    b: std::arch::x86_64::__m512d,
+) -> std::arch::x86_64::__m512d {
+    use std::arch::x86_64::*;
+    let [i0, i1, i2, i3, i4, i5, i6, i7] = idx;
+    _mm512_permutex2var_pd(a, _mm512_setr_epi64(i0, i1, i2, i3, i4, i5, i6, i7), b)
 }
 
 /// The blow-up flags of a drift, merged over its runs of bodies in body order.
