@@ -704,7 +704,7 @@ mod tests {
             );
             fill_fields(&mut slow, &lanes, geo, kin, &hist, &mats);
             assert_eq!(bits(&fast), bits(&slow), "batch {batch}");
-            super::super::kernel::evaluate(&slow, 5e-6, &mut out_slow);
+            super::super::kernel::evaluate(&mut slow, 5e-6, &mut out_slow);
             let res_bits = |r: &PairResult| {
                 [&r.force, &r.torque_i, &r.torque_j, &r.h]
                     .iter()
