@@ -1,7 +1,8 @@
 //! The sphere-sphere contact law evaluated for a batch of pairs at once.
 //!
 //! The contact pass first selects the touching pairs of a chunk of spheres, then evaluates
-//! them [`LANES`] at a time through [`evaluate`]: the law of
+//! them [`LANES`] at a time through [`evaluate_lanes`], inlined into the pass compiled for
+//! the CPU's widest vector unit (see [`super::lanes::fill_evaluate`]): the law of
 //! [`hertz_mindlin`](super::contact::hertz_mindlin), written lane by lane over arrays, so
 //! that the compiler keeps the lanes in SIMD registers and the long chains of square roots
 //! and divisions of independent contacts run side by side instead of one after another
@@ -10,9 +11,9 @@
 //! Each lane does exactly the scalar law's operations in the same order, with no fused
 //! multiply-add (Rust never contracts `a * b + c`), and square root and division are
 //! correctly rounded in every instruction set: the results are bitwise those of the scalar
-//! law whatever vector width the CPU offers, so the choice of [`evaluate`]'s
-//! implementation at run time cannot change a trajectory. A unit test holds the two to
-//! bitwise equality.
+//! law whatever vector width the CPU offers, so the choice of the pass's implementation at
+//! run time cannot change a trajectory. A unit test holds the two to bitwise equality, on
+//! each vector unit the CPU has ([`evaluate`]).
 
 use crate::math::Real;
 
@@ -26,6 +27,7 @@ type Lanes = [Real; LANES];
 /// One batch of touching sphere pairs `(i, j)`, one pair per lane (components as `[x, y, z]`
 /// arrays of lanes).
 #[derive(Clone, Copy, Debug, Default)]
+#[repr(align(64))]
 pub(crate) struct PairBatch {
     /// Centre of `j` minus centre of `i` [m].
     pub d: [Lanes; 3],
@@ -87,6 +89,7 @@ impl EffectiveCache {
 
 /// What [`evaluate`] returns for each lane.
 #[derive(Clone, Copy, Debug, Default)]
+#[repr(align(64))]
 pub(crate) struct PairResult {
     /// Force on `i` (`j` gets its negative) [N].
     pub force: [Lanes; 3],
@@ -103,6 +106,8 @@ pub(crate) struct PairResult {
 
 /// Evaluates the contact law for every lane of `b` with time step `dt`, on the widest
 /// vector unit this CPU has (the result does not depend on which: see the module doc).
+/// The tests' entry; the pass inlines [`evaluate_lanes`] instead.
+#[cfg(test)]
 pub(crate) fn evaluate(b: &mut PairBatch, dt: Real, out: &mut PairResult) {
     #[cfg(target_arch = "x86_64")]
     {
@@ -118,13 +123,13 @@ pub(crate) fn evaluate(b: &mut PairBatch, dt: Real, out: &mut PairResult) {
     evaluate_lanes(b, dt, out)
 }
 
-#[cfg(target_arch = "x86_64")]
+#[cfg(all(test, target_arch = "x86_64"))]
 #[target_feature(enable = "avx512f")]
 fn evaluate_avx512(b: &mut PairBatch, dt: Real, out: &mut PairResult) {
     evaluate_lanes(b, dt, out)
 }
 
-#[cfg(target_arch = "x86_64")]
+#[cfg(all(test, target_arch = "x86_64"))]
 #[target_feature(enable = "avx2")]
 fn evaluate_avx2(b: &mut PairBatch, dt: Real, out: &mut PairResult) {
     evaluate_lanes(b, dt, out)

@@ -1,6 +1,6 @@
 //! The packed sphere records of the contact pass, how the touching pairs of the near
-//! lists are selected from them ([`select_near`], eight pairs at a time on AVX-512), and how
-//! a batch's lanes are filled from them.
+//! lists are selected from them ([`select_near`], eight pairs at a time on AVX-512, four on
+//! AVX2), and how a batch's lanes are filled from them.
 //!
 //! The contact pass reads a sphere through two records instead of six arrays: [`Geo`]
 //! (centre and radius, read for every listed pair) and [`Kin`] (velocity, angular
@@ -9,10 +9,16 @@
 //! [`PairBatch`] and has the kernel evaluate them. On a CPU with AVX-512 it loads each
 //! record whole and transposes eight of them in registers (eight `Kin` lines become the
 //! eight lane vectors of `v`, `w` and the inverse mass; eight `Geo` records the lanes of
-//! the centre and radius), instead of 27 scalar loads and stores per pair; elsewhere it
-//! copies field by field. Both only move bits (the centre difference is one subtraction per lane,
-//! as in the scalar law), so the batch is bitwise the same either way; a unit test
-//! holds the two to that.
+//! the centre and radius), instead of 27 scalar loads and stores per pair. On AVX2 it does
+//! the same four lanes at a time (a `Geo` record is one 256-bit row, a `Kin` line two);
+//! elsewhere it copies field by field. All only move bits (the centre difference is one
+//! subtraction per lane, as in the scalar law), so the batch is bitwise the same any way;
+//! a unit test holds them to that.
+//!
+//! The AVX2 functions here are `#[inline(always)]` rather than compiled for AVX2
+//! themselves: they are inlined into the contact pass, which is compiled for AVX2 on a CPU
+//! that has it (see `contact_chunk` in [`super::pipeline`]), so that their intrinsics are
+//! single instructions and their rows stay in registers.
 
 use std::cell::UnsafeCell;
 
@@ -69,8 +75,12 @@ impl<T: Copy> Record<T> {
 }
 
 /// What the contact pass reads of a sphere for every listed pair: its centre and radius.
+/// Four f64s on a 32-byte boundary, so that a record loads as one 256-bit row that never
+/// spans two cache lines (an array of them aligned to 16 bytes only, as the allocator may
+/// give it, had every other record span two: the AVX2 pass ran 14-18 % slower in the steps
+/// after such an allocation).
 #[derive(Clone, Copy, Debug, Default)]
-#[repr(C)]
+#[repr(C, align(32))]
 pub(crate) struct Geo {
     pub x: Vector,
     pub r: Real,
@@ -199,12 +209,13 @@ pub(crate) struct NearSelection<'a> {
 ///
 /// On a CPU with AVX-512 it tests eight pairs at once (eight records of each side
 /// transposed in registers, as [`fill_evaluate`] does; the touching ones compressed into
-/// one store); elsewhere one by one. The arithmetic is the scalar test's, lane by lane
-/// (`(dx^2 + dy^2) + dz^2 < (ri + rj)^2`), so both find the same pairs; a unit test holds
-/// the two to that.
+/// one store), on AVX2 four at once, elsewhere one by one. The arithmetic is the scalar
+/// test's, lane by lane (`(dx^2 + dy^2) + dz^2 < (ri + rj)^2`), so all find the same
+/// pairs; a unit test holds them to that.
 ///
 /// Panics if an index is out of range of its slice, or `touching` is shorter than `pairs`
 /// (an internal error: the pass builds the near lists from its own list).
+#[inline(always)]
 pub(crate) fn select_near(sel: NearSelection) -> usize {
     assert!(
         sel.own.len() == sel.pairs.len() && sel.touching.len() >= sel.pairs.len(),
@@ -216,12 +227,79 @@ pub(crate) fn select_near(sel: NearSelection) -> usize {
             // SAFETY: the CPU has AVX-512F; the slices' lengths were checked above.
             return unsafe { select_near_avx512(sel) };
         }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2; the slices' lengths were checked above.
+            return unsafe { select_near_avx2(sel) };
+        }
     }
     select_near_fields(sel, 0, 0)
 }
 
+/// [`select_near`] four pairs at a time, on AVX2: a `Geo` record is one 256-bit row, and
+/// four of each side transposed give the lanes of the test.
+///
+/// # Safety
+/// The CPU must have AVX2, `own` must be as long as `pairs`, and `touching` at least as
+/// long. (Inlined into code compiled for AVX2, as the contact pass's is on such a CPU, its
+/// intrinsics are single instructions.)
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn select_near_avx2(sel: NearSelection) -> usize {
+    use std::arch::x86_64::*;
+    let (geo, kin, s0, own) = (sel.geo, sel.kin, sel.s0, sel.own);
+    let n = sel.pairs.len();
+    let mut n_touch = 0;
+    let mut e = 0;
+    let load = |g: &Geo| {
+        // SAFETY: a `Geo` is 4 f64s, `repr(C)` with no padding.
+        unsafe { _mm256_loadu_pd((g as *const Geo).cast::<f64>()) }
+    };
+    let last = n.saturating_sub(1);
+    while e + 4 <= n {
+        let mut gi = [_mm256_setzero_pd(); 4];
+        let mut gj = [_mm256_setzero_pd(); 4];
+        for l in 0..4 {
+            let j = sel.pairs[e + l].partner as usize;
+            gi[l] = load(geo[s0 + own[e + l] as usize].get());
+            gj[l] = load(geo[j].get());
+            // Ask for the centre of the partner some pairs on, its kinematics and its
+            // spring, as the AVX-512 test does.
+            super::pipeline::prefetch(&geo[sel.pairs[(e + l + 16).min(last)].partner as usize]);
+            super::pipeline::prefetch(&kin[j]);
+            super::pipeline::prefetch(&sel.hist[sel.pairs[e + l].pair() as usize]);
+        }
+        // SAFETY: the transposes only move lanes.
+        let ([xi, yi, zi, ri], [xj, yj, zj, rj]) =
+            unsafe { (transpose_4x4(gi), transpose_4x4(gj)) };
+        let (dx, dy, dz) = (
+            _mm256_sub_pd(xj, xi),
+            _mm256_sub_pd(yj, yi),
+            _mm256_sub_pd(zj, zi),
+        );
+        let d2 = _mm256_add_pd(
+            _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)),
+            _mm256_mul_pd(dz, dz),
+        );
+        let rs = _mm256_add_pd(ri, rj);
+        let touch = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(d2, _mm256_mul_pd(rs, rs)));
+        for l in 0..4 {
+            let p = &mut sel.pairs[e + l];
+            sel.touching[n_touch] = Touch {
+                pair: p.pair(),
+                sphere: own[e + l],
+            };
+            let t = touch >> l & 1 != 0;
+            n_touch += t as usize;
+            note_change(p, t, sel.flags, sel.hist);
+        }
+        e += 4;
+    }
+    select_near_fields(sel, e, n_touch)
+}
+
 /// [`select_near`] one pair at a time, from pair `from` on, after `n_touch` touching ones;
 /// returns the number of touching pairs.
+#[inline(always)]
 fn select_near_fields(sel: NearSelection, from: usize, mut n_touch: usize) -> usize {
     let (geo, pairs) = (sel.geo, sel.pairs);
     let last = pairs.len().saturating_sub(1);
@@ -335,14 +413,16 @@ unsafe fn select_near_avx512(sel: NearSelection) -> usize {
 pub(crate) type Lane = (u32, u32, u32);
 
 /// Fills every lane of `b` from the records of its pair (see the module doc), then
-/// evaluates the batch ([`kernel::evaluate`](super::kernel::evaluate)) with time step `dt`
-/// into `out`. On a CPU with AVX-512 both are one function, so that the kernel can take the
-/// lanes from the registers the transposes left them in rather than load back what was
-/// just stored; the same operations, so the same bits.
+/// evaluates the batch ([`kernel::evaluate_lanes`](super::kernel::evaluate_lanes)) with
+/// time step `dt` into `out`. On a CPU with AVX-512 both are one function, so that the
+/// kernel can take the lanes from the registers the transposes left them in rather than
+/// load back what was just stored; elsewhere both inline into the caller (the contact pass,
+/// compiled for AVX2 where the CPU has it). The same operations, so the same bits.
 ///
 /// Panics if an index is out of range of its slice (an internal error: the pass builds
 /// the lanes from its own lists).
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 pub(crate) fn fill_evaluate(
     b: &mut PairBatch,
     lanes: &[Lane; LANES],
@@ -362,8 +442,18 @@ pub(crate) fn fill_evaluate(
             return;
         }
     }
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            check_lanes(lanes, geo, kin, hist);
+            // SAFETY: the CPU has AVX2, and every index was checked.
+            unsafe { fill_avx2(b, lanes, geo, kin, hist, mats) };
+            super::kernel::evaluate_lanes(b, dt, out);
+            return;
+        }
+    }
     fill_fields(b, lanes, geo, kin, hist, mats);
-    super::kernel::evaluate(b, dt, out);
+    super::kernel::evaluate_lanes(b, dt, out);
 }
 
 /// [`fill_evaluate`] on AVX-512.
@@ -402,6 +492,7 @@ fn check_lanes(lanes: &[Lane; LANES], geo: &[Record<Geo>], kin: &[Record<Kin>], 
 }
 
 /// [`fill_evaluate`]'s fill, field by field.
+#[inline(always)]
 fn fill_fields(
     b: &mut PairBatch,
     lanes: &[Lane; LANES],
@@ -536,6 +627,127 @@ unsafe fn fill_avx512(
             set_coeffs(b, l, mats, ki.material(), kj.material());
         }
     }
+}
+
+/// [`fill_evaluate`]'s fill with AVX2 loads and in-register transposes, four lanes at a
+/// time: a `Geo` record is one 256-bit row, a `Kin` line two, a spring three f64s of one
+/// (masked) row; four rows transposed give four lanes of four fields.
+///
+/// # Safety
+/// The CPU must have AVX2, and every index of `lanes` must be in range: `i` and `j` of
+/// `geo` and `kin`, the history index of `hist`.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn fill_avx2(
+    b: &mut PairBatch,
+    lanes: &[Lane; LANES],
+    geo: &[Record<Geo>],
+    kin: &[Record<Kin>],
+    hist: &[Vector],
+    mats: &MaterialSet,
+) {
+    use std::arch::x86_64::*;
+    // Which sphere of a lane a row is read for.
+    type Side = fn(&Lane) -> u32;
+    let kp = kin.as_ptr().cast::<f64>();
+    let gp = geo.as_ptr().cast::<f64>();
+    let hp = hist.as_ptr().cast::<f64>();
+    let three = _mm256_setr_epi64x(-1, -1, -1, 0);
+    // Per half, the lanes' materials (of `i`, then of `j`).
+    let mut mats_of = [[_mm256_setzero_si256(); 2]; LANES / 4];
+    for (half, mats_half) in mats_of.iter_mut().enumerate() {
+        let at = 4 * half;
+        // SAFETY (the loads): the indices are in range (the caller's contract), a `Kin` is
+        // 8 f64 slots on a 64-byte boundary, a `Geo` 4 and a `Vector` 3, all `repr(C)` with
+        // no padding (a [`Record`] has its value's layout), the mask loads a spring's three
+        // f64s and no more, and no record is written while it is read ([`Record::put`]'s
+        // contract).
+        let rows = |p: *const f64, index: Side, width: usize, off: usize| {
+            transpose_4x4(std::array::from_fn(|l| unsafe {
+                _mm256_loadu_pd(p.add(index(&lanes[at + l]) as usize * width + off))
+            }))
+        };
+        let (i_of, j_of): (Side, Side) = (|l| l.0, |l| l.1);
+        let (gi, gj) = (rows(gp, i_of, 4, 0), rows(gp, j_of, 4, 0));
+        let (ki_lo, ki_hi) = (rows(kp, i_of, 8, 0), rows(kp, i_of, 8, 4));
+        let (kj_lo, kj_hi) = (rows(kp, j_of, 8, 0), rows(kp, j_of, 8, 4));
+        let springs = transpose_4x4(std::array::from_fn(|l| unsafe {
+            _mm256_maskload_pd(hp.add(lanes[at + l].2 as usize * 3), three)
+        }));
+        let store = |dst: &mut [Real; LANES], v: __m256d| {
+            // SAFETY: `dst` is 8 f64s and `at + 4 <= 8`.
+            unsafe { _mm256_storeu_pd(dst.as_mut_ptr().add(at), v) }
+        };
+        for a in 0..3 {
+            store(&mut b.d[a], _mm256_sub_pd(gj[a], gi[a]));
+            store(&mut b.vi[a], ki_lo[a]);
+            store(&mut b.vj[a], kj_lo[a]);
+            store(&mut b.h[a], springs[a]);
+        }
+        store(&mut b.wi[0], ki_lo[3]);
+        store(&mut b.wj[0], kj_lo[3]);
+        for a in 0..2 {
+            store(&mut b.wi[1 + a], ki_hi[a]);
+            store(&mut b.wj[1 + a], kj_hi[a]);
+        }
+        store(&mut b.inv_mi, ki_hi[2]);
+        store(&mut b.inv_mj, kj_hi[2]);
+        store(&mut b.ri, gi[3]);
+        store(&mut b.rj, gj[3]);
+        *mats_half = [_mm256_castpd_si256(ki_hi[3]), _mm256_castpd_si256(kj_hi[3])];
+    }
+    // The coefficients: one lookup when every lane has the same two materials (the common
+    // case), else one per lane.
+    let (mi0, mj0) = (
+        _mm_cvtsi128_si64(_mm256_castsi256_si128(mats_of[0][0])),
+        _mm_cvtsi128_si64(_mm256_castsi256_si128(mats_of[0][1])),
+    );
+    let (bi, bj) = (_mm256_set1_epi64x(mi0), _mm256_set1_epi64x(mj0));
+    let differ = mats_of
+        .iter()
+        .fold(_mm256_setzero_si256(), |d, [m_i, m_j]| {
+            _mm256_or_si256(
+                d,
+                _mm256_or_si256(_mm256_xor_si256(*m_i, bi), _mm256_xor_si256(*m_j, bj)),
+            )
+        });
+    if _mm256_testz_si256(differ, differ) == 1 {
+        let c = mats.pair(MaterialId(mi0 as u16), MaterialId(mj0 as u16));
+        b.normal_factor = [c.normal_factor; LANES];
+        b.normal_damping = [c.normal_damping_factor; LANES];
+        b.tangential_factor = [c.tangential_factor; LANES];
+        b.tangential_damping = [c.tangential_damping_factor; LANES];
+        b.friction = [c.friction; LANES];
+    } else {
+        for (l, &(i, j, _)) in lanes.iter().enumerate() {
+            let (ki, kj) = (kin[i as usize].get(), kin[j as usize].get());
+            set_coeffs(b, l, mats, ki.material(), kj.material());
+        }
+    }
+}
+
+/// Rows `r[0..4]` of 4 f64 each to columns: `out[c][l] = r[l][c]`.
+///
+/// # Safety
+/// The CPU must have AVX. (Inlined into code compiled for AVX2, its intrinsics are single
+/// instructions.)
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub(crate) unsafe fn transpose_4x4(
+    r: [std::arch::x86_64::__m256d; 4],
+) -> [std::arch::x86_64::__m256d; 4] {
+    use std::arch::x86_64::*;
+    // t0 = r0[0] r1[0] r0[2] r1[2], t1 = r0[1] r1[1] r0[3] r1[3]; likewise t2, t3 of r2, r3.
+    let t0 = _mm256_unpacklo_pd(r[0], r[1]);
+    let t1 = _mm256_unpackhi_pd(r[0], r[1]);
+    let t2 = _mm256_unpacklo_pd(r[2], r[3]);
+    let t3 = _mm256_unpackhi_pd(r[2], r[3]);
+    [
+        _mm256_permute2f128_pd::<0x20>(t0, t2),
+        _mm256_permute2f128_pd::<0x20>(t1, t3),
+        _mm256_permute2f128_pd::<0x31>(t0, t2),
+        _mm256_permute2f128_pd::<0x31>(t1, t3),
+    ]
 }
 
 /// Rows `r[0..8]` of 8 f64 each to columns: `out[c][l] = r[l][c]`.
@@ -704,6 +916,14 @@ mod tests {
             );
             fill_fields(&mut slow, &lanes, geo, kin, &hist, &mats);
             assert_eq!(bits(&fast), bits(&slow), "batch {batch}");
+            // The AVX2 fill also where the CPU has AVX-512 (which `fill_evaluate` takes).
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                let mut four = PairBatch::default();
+                // SAFETY: the CPU has AVX2, and the indices are in range.
+                unsafe { fill_avx2(&mut four, &lanes, geo, kin, &hist, &mats) };
+                assert_eq!(bits(&four), bits(&slow), "AVX2, batch {batch}");
+            }
             super::super::kernel::evaluate(&mut slow, 5e-6, &mut out_slow);
             let res_bits = |r: &PairResult| {
                 [&r.force, &r.torque_i, &r.torque_j, &r.h]
@@ -803,6 +1023,30 @@ mod tests {
             assert_eq!(p_fast, p_slow, "{len} pairs: tags");
             assert_eq!(f_fast, f_slow, "{len} pairs: flags");
             assert!(h_fast == h_slow, "{len} pairs: springs");
+            // The AVX2 test also where the CPU has AVX-512 (which `select_near` takes).
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                let (mut p4, mut f4, mut h4) = (pairs.clone(), flags.clone(), hist.clone());
+                let mut t4 = vec![Touch::default(); len];
+                // SAFETY: the CPU has AVX2; `own` and `t4` are as long as the pairs.
+                let four = unsafe {
+                    select_near_avx2(NearSelection {
+                        geo,
+                        kin,
+                        s0,
+                        pairs: &mut p4,
+                        own: &own,
+                        touching: &mut t4,
+                        flags: &mut f4,
+                        hist: &mut h4,
+                    })
+                };
+                assert_eq!(four, slow, "{len} pairs: AVX2 touching count");
+                assert_eq!(t4[..four], t_slow[..slow], "{len} pairs: AVX2 touching");
+                assert_eq!(p4, p_slow, "{len} pairs: AVX2 tags");
+                assert_eq!(f4, f_slow, "{len} pairs: AVX2 flags");
+                assert!(h4 == h_slow, "{len} pairs: AVX2 springs");
+            }
             // The one-by-one test against the definition.
             let expect: Vec<Touch> = pairs
                 .iter()

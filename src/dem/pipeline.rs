@@ -1333,6 +1333,30 @@ struct Sums<'a> {
 /// Sums the spheres of each body of `m`, adds gravity and viscous damping, stores the
 /// force and torque, then (as `inp.moves` says) kicks and drifts it.
 fn finish_group(inp: &BodyInputs, m: &mut BodiesMut, sums: &Sums) -> BodyFlag {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if !has_avx512() && has_avx2() {
+            // SAFETY: the CPU has AVX2.
+            return unsafe { finish_group_avx2(inp, m, sums) };
+        }
+    }
+    finish_group_in(inp, m, sums)
+}
+
+/// [`finish_group`] compiled for AVX2 (its loops over bodies vectorise wider; with no
+/// fused multiply-add, which Rust never forms, the same operations: the same bits).
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn finish_group_avx2(inp: &BodyInputs, m: &mut BodiesMut, sums: &Sums) -> BodyFlag {
+    finish_group_in(inp, m, sums)
+}
+
+/// [`finish_group`]'s body, for each instruction set it is compiled for.
+#[inline(always)]
+fn finish_group_in(inp: &BodyInputs, m: &mut BodiesMut, sums: &Sums) -> BodyFlag {
     let mut flag = BodyFlag::default();
     let Moves {
         gravity,
@@ -1456,6 +1480,19 @@ fn finish_group(inp: &BodyInputs, m: &mut BodiesMut, sums: &Sums) -> BodyFlag {
         }
     }
     flag
+}
+
+/// Whether the CPU has AVX2 (and this is an x86_64 build).
+#[inline(always)]
+fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
 }
 
 /// Whether the CPU has AVX-512F (and this is an x86_64 build).
@@ -2501,32 +2538,101 @@ fn lane(v: &[[Real; LANES]; 3], l: usize) -> Vector {
 ///
 /// On a CPU with AVX-512 a lane's six sums are one vector (a [`PairOut`] is one 64-byte
 /// line): the batch's results are transposed in registers to one row per lane, and each
-/// sum takes one load, add and store instead of six. The adds are the same, one component
-/// each, in the same order: the same bits.
+/// sum takes one load, add and store instead of six; on AVX2, two of each (two 256-bit
+/// rows). The adds are the same, one component each, in the same order: the same bits.
 #[inline(always)]
-fn sum_batch(
-    res: &PairResult,
-    group: &[Touch],
-    mut to: Window,
-    mut far: impl FnMut(usize, PairOut),
-) {
+fn sum_batch(res: &PairResult, group: &[Touch], mut to: Window, far: impl FnMut(usize, PairOut)) {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx512f") {
             // SAFETY: the CPU has AVX-512F.
             let beyond = unsafe { sum_batch_avx512(res, group, &mut to) };
-            if beyond != 0 {
-                for (l, t) in group.iter().enumerate() {
-                    if beyond & (1 << l) != 0 {
-                        let share = PairOut::new(-lane(&res.force, l), lane(&res.torque_j, l));
-                        far(to.pj[t.pair as usize] as usize, share);
-                    }
-                }
-            }
-            return;
+            return shares_beyond(res, group, to.pj, beyond, far);
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2.
+            let beyond = unsafe { sum_batch_avx2(res, group, &mut to) };
+            return shares_beyond(res, group, to.pj, beyond, far);
         }
     }
     sum_batch_fields(res, group, to, far);
+}
+
+/// Hands the shares of the lanes `beyond` of the batch `group` (results `res`, partners
+/// `pj`) to `far`, in lane order.
+#[inline(always)]
+fn shares_beyond(
+    res: &PairResult,
+    group: &[Touch],
+    pj: &[u32],
+    beyond: u32,
+    mut far: impl FnMut(usize, PairOut),
+) {
+    if beyond != 0 {
+        for (l, t) in group.iter().enumerate() {
+            if beyond & (1 << l) != 0 {
+                let share = PairOut::new(-lane(&res.force, l), lane(&res.torque_j, l));
+                far(pj[t.pair as usize] as usize, share);
+            }
+        }
+    }
+}
+
+/// [`sum_batch`] on AVX2, but for the shares beyond the window: returns the mask of the
+/// lanes whose share is left to the caller. A sum is two 256-bit rows, `(force, torque x)`
+/// and `(torque y, z, 0, 0)`; four lanes' rows come from one transpose of their results.
+///
+/// # Safety
+/// The CPU must have AVX2. (Inlined into code compiled for AVX2, as [`contact_chunk`]'s
+/// body is on such a CPU, its intrinsics are single instructions.)
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn sum_batch_avx2(res: &PairResult, group: &[Touch], to: &mut Window) -> u32 {
+    use std::arch::x86_64::*;
+    // SAFETY: a lane array is 8 f64s, and `at + 4 <= 8`.
+    let ld = |v: &[Real; LANES], at: usize| unsafe { _mm256_loadu_pd(v.as_ptr().add(at)) };
+    let sign = _mm256_set1_pd(-0.0);
+    let zero = _mm256_setzero_pd();
+    // SAFETY: a PairOut is eight f64s on a 64-byte boundary (`repr(C, align(64))`), and
+    // `sum` is one of `acc`'s (the indexing checked it); adding the rows' zeros leaves its
+    // last two zero.
+    let add = |sum: &mut PairOut, rows: (__m256d, __m256d)| unsafe {
+        let p = (sum as *mut PairOut).cast::<f64>();
+        _mm256_store_pd(p, _mm256_add_pd(_mm256_load_pd(p), rows.0));
+        _mm256_store_pd(p.add(4), _mm256_add_pd(_mm256_load_pd(p.add(4)), rows.1));
+    };
+    let (f, ti, tj) = (&res.force, &res.torque_i, &res.torque_j);
+    let mut beyond = 0;
+    for (half, quad) in group.chunks(4).enumerate() {
+        let at = 4 * half;
+        let f3 = [ld(&f[0], at), ld(&f[1], at), ld(&f[2], at)];
+        // SAFETY: the transposes only move lanes.
+        let (own_a, own_b, other_a, other_b) = unsafe {
+            (
+                lanes::transpose_4x4([f3[0], f3[1], f3[2], ld(&ti[0], at)]),
+                lanes::transpose_4x4([ld(&ti[1], at), ld(&ti[2], at), zero, zero]),
+                lanes::transpose_4x4([
+                    _mm256_xor_pd(f3[0], sign),
+                    _mm256_xor_pd(f3[1], sign),
+                    _mm256_xor_pd(f3[2], sign),
+                    ld(&tj[0], at),
+                ]),
+                lanes::transpose_4x4([ld(&tj[1], at), ld(&tj[2], at), zero, zero]),
+            )
+        };
+        for (m, &Touch { pair: q, sphere: k }) in quad.iter().enumerate() {
+            let (q, l) = (q as usize, at + m);
+            to.hist[q] = lane(&res.h, l);
+            add(&mut to.acc[k as usize], (own_a[m], own_b[m]));
+            let j = to.pj[q] as usize;
+            if j < to.reach {
+                add(&mut to.acc[j - to.s0], (other_a[m], other_b[m]));
+            } else {
+                beyond |= 1 << l;
+            }
+        }
+    }
+    beyond
 }
 
 /// [`sum_batch`] component by component.
@@ -2623,6 +2729,55 @@ unsafe fn sum_batch_avx512(res: &PairResult, group: &[Touch], to: &mut Window) -
 /// a time and sums their shares into `acc` (and `far`), then its wall contacts.
 #[allow(clippy::too_many_arguments)]
 fn contact_chunk(
+    cx: &ContactInputs,
+    c: usize,
+    acc: &mut Vec<PairOut>,
+    far: &mut FarShares,
+    touching: &mut Vec<Touch>,
+    wh: &mut [Vector],
+    hist: &mut [Vector],
+    flags: &mut [bool],
+    near: &mut NearChunk,
+) -> ChunkStats {
+    #[cfg(target_arch = "x86_64")]
+    {
+        // A CPU with AVX-512 takes its own functions for the hot loops (called from the
+        // body compiled for the baseline, as it was measured); one with AVX2 only the body
+        // compiled for AVX2, into which the AVX2 loops inline.
+        if !has_avx512() && has_avx2() {
+            // SAFETY: the CPU has AVX2.
+            return unsafe { contact_chunk_avx2(cx, c, acc, far, touching, wh, hist, flags, near) };
+        }
+    }
+    contact_chunk_in(cx, c, acc, far, touching, wh, hist, flags, near)
+}
+
+/// [`contact_chunk`] compiled for AVX2, with the AVX2 selection, fill and sums and the
+/// pair kernel inlined (no fused multiply-add, which Rust never forms: the same bits).
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn contact_chunk_avx2(
+    cx: &ContactInputs,
+    c: usize,
+    acc: &mut Vec<PairOut>,
+    far: &mut FarShares,
+    touching: &mut Vec<Touch>,
+    wh: &mut [Vector],
+    hist: &mut [Vector],
+    flags: &mut [bool],
+    near: &mut NearChunk,
+) -> ChunkStats {
+    contact_chunk_in(cx, c, acc, far, touching, wh, hist, flags, near)
+}
+
+/// [`contact_chunk`]'s body, for each instruction set it is compiled for.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn contact_chunk_in(
     cx: &ContactInputs,
     c: usize,
     acc: &mut Vec<PairOut>,
@@ -2740,10 +2895,11 @@ fn contact_chunk(
             walls_asked = walls_asked.max(upto);
         }
         // A short last group repeats its last pair in the spare lanes.
-        let picked: [lanes::Lane; LANES] = std::array::from_fn(|l| {
+        let mut picked: [lanes::Lane; LANES] = [(0, 0, 0); LANES];
+        for (l, lane) in picked.iter_mut().enumerate() {
             let Touch { pair: q, sphere: k } = group[l.min(group.len() - 1)];
-            ((s0 + k as usize) as u32, pj[base + q as usize], q)
-        });
+            *lane = ((s0 + k as usize) as u32, pj[base + q as usize], q);
+        }
         lanes::fill_evaluate(&mut batch, &picked, geo, kin, hist, mats, dt, &mut res);
         let to = Window {
             acc,
@@ -3004,8 +3160,8 @@ mod tests {
     fn batch_sums_are_bitwise_the_fields() {
         #[cfg(target_arch = "x86_64")]
         {
-            if !std::arch::is_x86_feature_detected!("avx512f") {
-                eprintln!("no AVX-512 on this CPU: only the component sums run");
+            if !std::arch::is_x86_feature_detected!("avx2") {
+                eprintln!("no AVX2 on this CPU: only the component sums run");
                 return;
             }
             let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
@@ -3049,7 +3205,7 @@ mod tests {
                         )
                     })
                     .collect();
-                let (mut acc_a, mut acc_b) = (acc0.clone(), acc0);
+                let (mut acc_a, mut acc_b, mut acc_c) = (acc0.clone(), acc0.clone(), acc0);
                 let (mut hist_a, mut hist_b) = (
                     vec![Vector::zeros(); pj.len()],
                     vec![Vector::zeros(); pj.len()],
@@ -3068,6 +3224,14 @@ mod tests {
                 sum_batch(&res, &group, window(&mut acc_b, &mut hist_b), |j, sh| {
                     far_b.push((j / width, j, sh))
                 });
+                // The AVX2 sums also where the CPU has AVX-512 (which `sum_batch` takes).
+                let (mut hist_c, mut far_c) = (vec![Vector::zeros(); pj.len()], Vec::new());
+                // SAFETY: the CPU has AVX2.
+                let lanes_beyond =
+                    unsafe { sum_batch_avx2(&res, &group, &mut window(&mut acc_c, &mut hist_c)) };
+                shares_beyond(&res, &group, &pj, lanes_beyond, |j, sh| {
+                    far_c.push((j / width, j, sh))
+                });
                 beyond += far_a.len();
                 let bits = |v: &Vector| v.map(|x| x.to_bits());
                 for (a, b) in acc_a.iter().zip(&acc_b) {
@@ -3078,11 +3242,21 @@ mod tests {
                 for (a, b) in hist_a.iter().zip(&hist_b) {
                     assert_eq!(bits(a), bits(b), "round {round}");
                 }
-                assert_eq!(far_a.len(), far_b.len());
-                for (a, b) in far_a.iter().zip(&far_b) {
-                    assert_eq!((a.0, a.1), (b.0, b.1));
-                    assert_eq!(bits(&a.2.force), bits(&b.2.force));
-                    assert_eq!(bits(&a.2.torque), bits(&b.2.torque));
+                for (a, c) in acc_a.iter().zip(&acc_c) {
+                    assert_eq!(bits(&a.force), bits(&c.force), "AVX2, round {round}");
+                    assert_eq!(bits(&a.torque), bits(&c.torque), "AVX2, round {round}");
+                    assert_eq!(c.zero, [0.0; 2]);
+                }
+                for (a, c) in hist_a.iter().zip(&hist_c) {
+                    assert_eq!(bits(a), bits(c), "AVX2, round {round}");
+                }
+                for far in [&far_b, &far_c] {
+                    assert_eq!(far_a.len(), far.len());
+                    for (a, b) in far_a.iter().zip(far) {
+                        assert_eq!((a.0, a.1), (b.0, b.1));
+                        assert_eq!(bits(&a.2.force), bits(&b.2.force));
+                        assert_eq!(bits(&a.2.torque), bits(&b.2.torque));
+                    }
                 }
             }
             // Some shares went beyond the window, most into it.
