@@ -76,7 +76,13 @@ impl EffectiveCache {
     fn get(&mut self, ri: &Lanes, rj: &Lanes, inv_mi: &Lanes, inv_mj: &Lanes) -> (Lanes, Lanes) {
         let bits = |v: &Lanes| v.map(Real::to_bits);
         let key = [bits(ri), bits(rj), bits(inv_mi), bits(inv_mj)];
-        if !self.valid || key != self.key {
+        // Any bit that differs, without a call to compare memory (`!=` on the arrays).
+        let differ = key
+            .iter()
+            .flatten()
+            .zip(self.key.iter().flatten())
+            .fold(0, |d, (a, b)| d | (a ^ b));
+        if !self.valid || differ != 0 {
             for l in 0..LANES {
                 (self.r_eff[l], self.m_eff[l]) = effective(ri[l], rj[l], inv_mi[l], inv_mj[l]);
             }
