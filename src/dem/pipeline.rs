@@ -220,9 +220,10 @@ pub struct Pipeline {
     /// one thread and 110 s on two, while `spheres-20k` runs 1.95 times faster on two. The
     /// results are the same bits either way.
     pub serial_below: usize,
-    /// Finish groups of plain spheres eight at a time where the CPU has AVX-512 (default
-    /// true; the same bits either way: off, the unit test's reference).
-    pub(crate) finish_lanes: bool,
+    /// Finish groups of plain spheres several at a time (default [`LANES`]: eight where the
+    /// CPU has AVX-512, else four where it has AVX2; 4: four on AVX2 even with AVX-512; 0:
+    /// one by one). The same bits any way: 0 is the unit tests' reference.
+    pub(crate) finish_lanes: usize,
     /// Most blocks a chunk's far shares are kept in, by the spheres they are for (default
     /// [`FAR_BLOCKS`]): one block per chunk of spheres up to this many chunks, so that a body
     /// looks only at its own chunks' shares; wider blocks beyond, so that the lists of all
@@ -271,7 +272,7 @@ impl Pipeline {
             stats: EngineStats::default(),
             profile: false,
             serial_below: SERIAL_BELOW,
-            finish_lanes: true,
+            finish_lanes: LANES,
             far_blocks: FAR_BLOCKS,
             near_margin: NEAR_MARGIN,
             pass_times: PassTimes::default(),
@@ -1001,8 +1002,9 @@ struct BodyInputs<'a> {
     /// Largest allowed displacement in one step [m].
     limit: Real,
     moves: Moves,
-    /// Whether [`finish_group`] may take plain spheres eight at a time.
-    lanes: bool,
+    /// How many plain spheres at a time [`finish_group`] may take (see
+    /// [`Pipeline::finish_lanes`]).
+    lanes: usize,
 }
 
 /// A run of consecutive bodies and their spheres, as the body passes change them:
@@ -1100,7 +1102,7 @@ fn body_views_of<'a>(
         half: 0.5 * dt,
         limit,
         moves,
-        lanes: true,
+        lanes: LANES,
     };
     (inputs, views)
 }
@@ -1369,8 +1371,11 @@ fn finish_group_in(inp: &BodyInputs, m: &mut BodiesMut, sums: &Sums) -> BodyFlag
     let mut far = sums.far.partition_point(|&(j, _)| j < sphere0);
     // A group of plain spheres only (one sphere per body: each body is a plain sphere),
     // moved with the pass, goes eight bodies at a time on a CPU with AVX-512 (see
-    // [`finish_plain8_avx512`]), but for the blocks it leaves to the loop below.
-    let plain8 = inp.lanes && kick && drift && m.px.len() == m.x.len() && has_avx512();
+    // [`finish_plain8_avx512`]), four on one with AVX2 ([`finish_plain4_avx2`]), but for
+    // the blocks they leave to the loop below.
+    let plain = inp.lanes > 0 && kick && drift && m.px.len() == m.x.len();
+    let plain8 = plain && inp.lanes == LANES && has_avx512();
+    let plain4 = plain && !plain8 && has_avx2();
     let mut k = 0;
     while k < m.x.len() {
         #[cfg(target_arch = "x86_64")]
@@ -1382,6 +1387,15 @@ fn finish_group_in(inp: &BodyInputs, m: &mut BodiesMut, sums: &Sums) -> BodyFlag
                 && unsafe { finish_plain8_avx512(inp, m, k, sums, far, &mut flag) }
             {
                 k += LANES;
+                continue;
+            }
+            // SAFETY: the CPU has AVX2 (`plain4`), and bodies `k..k + 4` are plain spheres
+            // of the group, moved with the pass.
+            if plain4
+                && k + 4 <= m.x.len()
+                && unsafe { finish_plain4_avx2(inp, m, k, sums, far, &mut flag) }
+            {
+                k += 4;
                 continue;
             }
         }
@@ -1696,6 +1710,193 @@ unsafe fn finish_plain8_avx512(
                 &lane(&v, ln),
                 &lane(&x, ln),
                 &lane(&l, ln),
+                step,
+                inp.limit,
+            );
+        }
+    }
+    true
+}
+
+/// [`finish_plain8_avx512`] four bodies at a time on AVX2: bodies `k..k + 4` of `m`, plain
+/// spheres moved with the pass, as four lanes, with the same operations in the same order
+/// per lane as the loop, so the same bits. A sum, a `Kin` line and a `Geo` record are rows
+/// of 256 bits (two, two and one), transposed to lanes and back. Returns false, having
+/// changed nothing, for a block the loop must take (as the AVX-512 function does).
+///
+/// # Safety
+/// The CPU must have AVX2, and bodies `k..k + 4` must be plain spheres of `m` (one sphere
+/// each, the group's spheres `k..k + 4`), moved with the pass.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn finish_plain4_avx2(
+    inp: &BodyInputs,
+    m: &mut BodiesMut,
+    k: usize,
+    sums: &Sums,
+    far: usize,
+    flag: &mut BodyFlag,
+) -> bool {
+    use std::arch::x86_64::*;
+    const W: usize = 4;
+    let s = m.sphere0 + k;
+    let c = s / SPHERE_CHUNK;
+    if (s + W - 1) / SPHERE_CHUNK != c
+        || sums
+            .far
+            .get(far)
+            .is_some_and(|&(j, _)| (j as usize) < s + W)
+    {
+        return false;
+    }
+    let lowest = sums.lowest[c - sums.base];
+    for d in lowest..c {
+        let (len, at) = (sums.shares[d - sums.base].len(), s - d * SPHERE_CHUNK);
+        if at < len && at + W > len {
+            return false;
+        }
+    }
+    let i = m.body0 + k;
+    debug_assert!((0..W)
+        .all(|l| inp.first[i + l] as usize == s + l && inp.count[i + l] == 1 && inp.iso[i + l]));
+    // SAFETY (all the loads and stores of this function): the four sums are in the window
+    // (checked above, or by the indexing), a PairOut is eight f64s on a 64-byte boundary,
+    // a Kin eight f64 slots on one, a Geo four f64s on a 32-byte one; bodies and spheres
+    // i..i + 4 (s..s + 4) are the group's, and their records this thread's alone to write,
+    // after every read of them in the pass (see [`Pipeline::forces`]).
+    let ld = |p: *const f64| unsafe { _mm256_loadu_pd(p) };
+    let t4 = |r: [__m256d; 4]| unsafe { lanes::transpose_4x4(r) };
+    // Lanes of (force, torque x) and (torque y, z, 0, 0) of spheres s..s + 4 in window `w`.
+    let rows = |w: &[PairOut], at: usize| -> [__m256d; 8] {
+        let w = &w[at..at + W];
+        let p = |l: usize| (&w[l] as *const PairOut).cast::<f64>();
+        let a = t4(std::array::from_fn(|l| ld(p(l))));
+        let b = t4(std::array::from_fn(|l| ld(unsafe { p(l).add(4) })));
+        [a[0], a[1], a[2], a[3], b[0], b[1], b[2], b[3]]
+    };
+    let mut sum = rows(sums.shares[c - sums.base], s - c * SPHERE_CHUNK);
+    for d in lowest..c {
+        let (w, at) = (sums.shares[d - sums.base], s - d * SPHERE_CHUNK);
+        if at < w.len() {
+            let o = rows(w, at);
+            for (a, b) in sum.iter_mut().zip(o).take(6) {
+                *a = _mm256_add_pd(*a, b);
+            }
+        }
+    }
+    let zero = _mm256_setzero_pd();
+    let splat = _mm256_set1_pd;
+    let mass = ld(inp.mass[i..i + W].as_ptr());
+    // The angular momenta and (isotropic: the first stands for all three) inverse inertias,
+    // component by component.
+    let lv = &m.l[k..k + W];
+    let l0: [__m256d; 3] =
+        std::array::from_fn(|e| _mm256_setr_pd(lv[0][e], lv[1][e], lv[2][e], lv[3][e]));
+    let ii = &inp.inv_inertia[i..i + W];
+    let inv_inertia = _mm256_setr_pd(ii[0].x, ii[1].x, ii[2].x, ii[3].x);
+    let kp = |l: usize| inp.kin[s + l].as_ptr().cast::<f64>();
+    let kin_a = t4(std::array::from_fn(|l| ld(kp(l))));
+    let kin_b = t4(std::array::from_fn(|l| ld(unsafe { kp(l).add(4) })));
+    // v x, y, z, w x | w y, z, inverse mass, material.
+    let kin = [
+        kin_a[0], kin_a[1], kin_a[2], kin_a[3], kin_b[0], kin_b[1], kin_b[2], kin_b[3],
+    ];
+    let geo = t4(std::array::from_fn(|l| {
+        ld(inp.geo[s + l].as_ptr().cast::<f64>())
+    }));
+    let g = [
+        inp.moves.gravity.x,
+        inp.moves.gravity.y,
+        inp.moves.gravity.z,
+    ];
+    let visc = inp.moves.visc;
+    let (half, dt) = (splat(inp.half), splat(inp.dt));
+    // fb = 0 + fs + gravity m (- v (visc m)); tb = 0 + ts (- l visc).
+    let mut f: [__m256d; 3] = std::array::from_fn(|e| {
+        _mm256_add_pd(
+            _mm256_add_pd(zero, sum[e]),
+            _mm256_mul_pd(splat(g[e]), mass),
+        )
+    });
+    let mut t: [__m256d; 3] = std::array::from_fn(|e| _mm256_add_pd(zero, sum[3 + e]));
+    if visc > 0.0 {
+        let vm = _mm256_mul_pd(splat(visc), mass);
+        for e in 0..3 {
+            f[e] = _mm256_sub_pd(f[e], _mm256_mul_pd(kin[e], vm));
+            t[e] = _mm256_sub_pd(t[e], _mm256_mul_pd(l0[e], splat(visc)));
+        }
+    }
+    // The kicks and drift of [`kick_drift_plain`].
+    let hm = _mm256_mul_pd(half, kin[6]);
+    let mut v: [__m256d; 3] =
+        std::array::from_fn(|e| _mm256_add_pd(kin[e], _mm256_mul_pd(f[e], hm)));
+    let mut l: [__m256d; 3] =
+        std::array::from_fn(|e| _mm256_add_pd(l0[e], _mm256_mul_pd(t[e], half)));
+    for e in 0..3 {
+        v[e] = _mm256_add_pd(v[e], _mm256_mul_pd(f[e], hm));
+    }
+    let step: [__m256d; 3] = std::array::from_fn(|e| _mm256_mul_pd(v[e], dt));
+    let x: [__m256d; 3] = std::array::from_fn(|e| _mm256_add_pd(geo[e], step[e]));
+    for e in 0..3 {
+        l[e] = _mm256_add_pd(l[e], _mm256_mul_pd(t[e], half));
+    }
+    let w: [__m256d; 3] = std::array::from_fn(|e| _mm256_mul_pd(l[e], inv_inertia));
+    let d2 = _mm256_add_pd(
+        _mm256_add_pd(
+            _mm256_mul_pd(step[0], step[0]),
+            _mm256_mul_pd(step[1], step[1]),
+        ),
+        _mm256_mul_pd(step[2], step[2]),
+    );
+    // [`raise`]'s tests: x 0 is 0 for a finite x, NaN otherwise.
+    let zeros = |a: &[__m256d; 3]| {
+        _mm256_add_pd(
+            _mm256_add_pd(_mm256_mul_pd(a[0], zero), _mm256_mul_pd(a[1], zero)),
+            _mm256_mul_pd(a[2], zero),
+        )
+    };
+    let bad = _mm256_add_pd(_mm256_add_pd(zeros(&v), zeros(&x)), zeros(&l));
+    let limit = splat(inp.limit);
+    let raised = _mm256_movemask_pd(_mm256_or_pd(
+        _mm256_cmp_pd::<_CMP_NEQ_UQ>(bad, zero),
+        _mm256_cmp_pd::<_CMP_GT_OQ>(d2, _mm256_mul_pd(limit, limit)),
+    ));
+    // The records and angular momenta back, one row per lane.
+    let geo_rows = t4([x[0], x[1], x[2], geo[3]]);
+    let kin_a = t4([v[0], v[1], v[2], w[0]]);
+    let kin_b = t4([w[1], w[2], kin[6], kin[7]]);
+    let to_array = |a: __m256d| {
+        let mut out = [0.0; W];
+        // SAFETY: four f64s into four.
+        unsafe { _mm256_storeu_pd(out.as_mut_ptr(), a) };
+        out
+    };
+    let lanes3 = |a: &[__m256d; 3]| a.map(to_array);
+    let (l_lanes, d2_lanes) = (lanes3(&l), to_array(d2));
+    for ln in 0..W {
+        m.l[k + ln] = Vector::new(l_lanes[0][ln], l_lanes[1][ln], l_lanes[2][ln]);
+        unsafe {
+            _mm256_store_pd(inp.geo[s + ln].as_ptr().cast(), geo_rows[ln]);
+            _mm256_store_pd(inp.kin[s + ln].as_ptr().cast(), kin_a[ln]);
+            _mm256_store_pd(inp.kin[s + ln].as_ptr().cast::<f64>().add(4), kin_b[ln]);
+        }
+    }
+    if raised == 0 {
+        // Every lane finite: the largest step is the lanes' largest, in any order.
+        flag.max_step2 = d2_lanes.iter().fold(flag.max_step2, |a, &b| a.max(b));
+    } else {
+        let (v_lanes, x_lanes, s_lanes) = (lanes3(&v), lanes3(&x), lanes3(&step));
+        let at = |a: &[[Real; W]; 3], ln: usize| Vector::new(a[0][ln], a[1][ln], a[2][ln]);
+        for ln in 0..W {
+            let step = at(&s_lanes, ln);
+            flag.max_step2 = flag.max_step2.max(step.norm_squared());
+            raise(
+                flag,
+                i + ln,
+                &at(&v_lanes, ln),
+                &at(&x_lanes, ln),
+                &at(&l_lanes, ln),
                 step,
                 inp.limit,
             );
@@ -3368,8 +3569,8 @@ mod tests {
     /// a step too long is raised for the same body.
     #[test]
     fn plain_spheres_in_lanes_step_to_the_same_bits() {
-        if !has_avx512() {
-            eprintln!("no AVX-512 on this CPU: only the loop runs");
+        if !has_avx2() {
+            eprintln!("no AVX2 on this CPU: only the loop runs");
             return;
         }
         let beds = [
@@ -3381,7 +3582,7 @@ mod tests {
         for (b, &(trios, gap, speed, visc)) in beds.iter().enumerate() {
             let world = layered(trios, gap, speed, visc);
             for threads in [1, 2] {
-                let stepped = |lanes: bool| {
+                let stepped = |lanes: usize| {
                     let mut w = world.clone();
                     let mut p = Pipeline::new(threads);
                     p.serial_below = 0;
@@ -3392,7 +3593,8 @@ mod tests {
                     }
                     w
                 };
-                let (a, b2) = (stepped(false), stepped(true));
+                // One by one, the widest lanes the CPU has, and four (AVX2) lanes.
+                let (a, b2, b3) = (stepped(0), stepped(LANES), stepped(4));
                 let bits = |w: &World| {
                     let v =
                         |x: &[Vector]| x.iter().map(|v| v.map(Real::to_bits)).collect::<Vec<_>>();
@@ -3407,7 +3609,7 @@ mod tests {
                     )
                 };
                 assert!(
-                    bits(&a) == bits(&b2),
+                    bits(&a) == bits(&b2) && bits(&a) == bits(&b3),
                     "bed {b}, {threads} threads: bits differ"
                 );
                 assert_eq!(a.state_hash(), b2.state_hash());
@@ -3416,14 +3618,15 @@ mod tests {
         // A limit on the step below the beds' steps: the first body past it is named.
         let mut world = layered(false, 1.3, 3.0, 0.0);
         world.params.max_step_displacement = 1e-4;
-        let raised = |lanes: bool| {
+        let raised = |lanes: usize| {
             let mut w = world.clone();
             let mut p = Pipeline::new(2);
             p.serial_below = 0;
             p.finish_lanes = lanes;
             format!("{:?}", p.run(&mut w, 5).expect_err("a step too long"))
         };
-        assert_eq!(raised(false), raised(true));
+        assert_eq!(raised(0), raised(LANES));
+        assert_eq!(raised(0), raised(4));
     }
 
     /// The cut of the in-order pass gives each thread the chunks that its start and the
