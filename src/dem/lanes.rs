@@ -532,6 +532,31 @@ fn set_coeffs(b: &mut PairBatch, l: usize, mats: &MaterialSet, mi: MaterialId, m
     b.friction[l] = c.friction;
 }
 
+/// Every lane's contact coefficients: with `shared` (the two materials' ids, when every
+/// lane has the same two: the common case) one lookup for all, else one per lane.
+#[inline(always)]
+fn set_batch_coeffs(
+    b: &mut PairBatch,
+    lanes: &[Lane; LANES],
+    kin: &[Record<Kin>],
+    mats: &MaterialSet,
+    shared: Option<(i64, i64)>,
+) {
+    if let Some((mi, mj)) = shared {
+        let c = mats.pair(MaterialId(mi as u16), MaterialId(mj as u16));
+        b.normal_factor = [c.normal_factor; LANES];
+        b.normal_damping = [c.normal_damping_factor; LANES];
+        b.tangential_factor = [c.tangential_factor; LANES];
+        b.tangential_damping = [c.tangential_damping_factor; LANES];
+        b.friction = [c.friction; LANES];
+    } else {
+        for (l, &(i, j, _)) in lanes.iter().enumerate() {
+            let (ki, kj) = (kin[i as usize].get(), kin[j as usize].get());
+            set_coeffs(b, l, mats, ki.material(), kj.material());
+        }
+    }
+}
+
 /// [`fill_evaluate`]'s fill with AVX-512 loads and in-register transposes.
 ///
 /// # Safety
@@ -614,19 +639,8 @@ unsafe fn fill_avx512(
     );
     let same = _mm512_cmpeq_epi64_mask(mi, _mm512_set1_epi64(mi0))
         & _mm512_cmpeq_epi64_mask(mj, _mm512_set1_epi64(mj0));
-    if same == 0xff {
-        let c = mats.pair(MaterialId(mi0 as u16), MaterialId(mj0 as u16));
-        b.normal_factor = [c.normal_factor; LANES];
-        b.normal_damping = [c.normal_damping_factor; LANES];
-        b.tangential_factor = [c.tangential_factor; LANES];
-        b.tangential_damping = [c.tangential_damping_factor; LANES];
-        b.friction = [c.friction; LANES];
-    } else {
-        for (l, &(i, j, _)) in lanes.iter().enumerate() {
-            let (ki, kj) = (kin[i as usize].get(), kin[j as usize].get());
-            set_coeffs(b, l, mats, ki.material(), kj.material());
-        }
-    }
+    let shared = (same == 0xff).then_some((mi0, mj0));
+    set_batch_coeffs(b, lanes, kin, mats, shared);
 }
 
 /// [`fill_evaluate`]'s fill with AVX2 loads and in-register transposes, four lanes at a
@@ -711,19 +725,8 @@ unsafe fn fill_avx2(
                 _mm256_or_si256(_mm256_xor_si256(*m_i, bi), _mm256_xor_si256(*m_j, bj)),
             )
         });
-    if _mm256_testz_si256(differ, differ) == 1 {
-        let c = mats.pair(MaterialId(mi0 as u16), MaterialId(mj0 as u16));
-        b.normal_factor = [c.normal_factor; LANES];
-        b.normal_damping = [c.normal_damping_factor; LANES];
-        b.tangential_factor = [c.tangential_factor; LANES];
-        b.tangential_damping = [c.tangential_damping_factor; LANES];
-        b.friction = [c.friction; LANES];
-    } else {
-        for (l, &(i, j, _)) in lanes.iter().enumerate() {
-            let (ki, kj) = (kin[i as usize].get(), kin[j as usize].get());
-            set_coeffs(b, l, mats, ki.material(), kj.material());
-        }
-    }
+    let shared = (_mm256_testz_si256(differ, differ) == 1).then_some((mi0, mj0));
+    set_batch_coeffs(b, lanes, kin, mats, shared);
 }
 
 /// Rows `r[0..4]` of 4 f64 each to columns: `out[c][l] = r[l][c]`.

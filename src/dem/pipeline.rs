@@ -1522,6 +1522,26 @@ fn has_avx512() -> bool {
     }
 }
 
+/// Whether the block of spheres `s..s + width` can be finished in lanes: it lies in one
+/// chunk, has no far shares (`far` is the first far share not below `s`), and each lower
+/// window that reaches the chunk holds either all of the block or none of it.
+#[inline(always)]
+fn block_in_lanes(s: usize, width: usize, sums: &Sums, far: usize) -> bool {
+    let c = s / SPHERE_CHUNK;
+    if (s + width - 1) / SPHERE_CHUNK != c
+        || sums
+            .far
+            .get(far)
+            .is_some_and(|&(j, _)| (j as usize) < s + width)
+    {
+        return false;
+    }
+    (sums.lowest[c - sums.base]..c).all(|d| {
+        let (len, at) = (sums.shares[d - sums.base].len(), s - d * SPHERE_CHUNK);
+        !(at < len && at + width > len)
+    })
+}
+
 /// [`finish_group`] for bodies `k..k + 8` of `m`, plain spheres moved with the pass, as
 /// eight lanes: their sums (own window, then the lower windows that reach them), gravity
 /// and damping, and [`kick_drift_plain`]'s kicks and drift, with the same operations in
@@ -1546,21 +1566,10 @@ unsafe fn finish_plain8_avx512(
     use std::arch::x86_64::*;
     let s = m.sphere0 + k;
     let c = s / SPHERE_CHUNK;
-    if (s + LANES - 1) / SPHERE_CHUNK != c
-        || sums
-            .far
-            .get(far)
-            .is_some_and(|&(j, _)| (j as usize) < s + LANES)
-    {
+    if !block_in_lanes(s, LANES, sums, far) {
         return false;
     }
     let lowest = sums.lowest[c - sums.base];
-    for d in lowest..c {
-        let (len, at) = (sums.shares[d - sums.base].len(), s - d * SPHERE_CHUNK);
-        if at < len && at + LANES > len {
-            return false;
-        }
-    }
     let i = m.body0 + k;
     debug_assert!((0..LANES)
         .all(|l| inp.first[i + l] as usize == s + l && inp.count[i + l] == 1 && inp.iso[i + l]));
@@ -1742,21 +1751,10 @@ unsafe fn finish_plain4_avx2(
     const W: usize = 4;
     let s = m.sphere0 + k;
     let c = s / SPHERE_CHUNK;
-    if (s + W - 1) / SPHERE_CHUNK != c
-        || sums
-            .far
-            .get(far)
-            .is_some_and(|&(j, _)| (j as usize) < s + W)
-    {
+    if !block_in_lanes(s, W, sums, far) {
         return false;
     }
     let lowest = sums.lowest[c - sums.base];
-    for d in lowest..c {
-        let (len, at) = (sums.shares[d - sums.base].len(), s - d * SPHERE_CHUNK);
-        if at < len && at + W > len {
-            return false;
-        }
-    }
     let i = m.body0 + k;
     debug_assert!((0..W)
         .all(|l| inp.first[i + l] as usize == s + l && inp.count[i + l] == 1 && inp.iso[i + l]));
