@@ -13,7 +13,7 @@
 //! correctly rounded in every instruction set: the results are bitwise those of the scalar
 //! law whatever vector width the CPU offers, so the choice of the pass's implementation at
 //! run time cannot change a trajectory. A unit test holds the two to bitwise equality, on
-//! each vector unit the CPU has ([`evaluate`]).
+//! each vector unit the CPU has (through `evaluate`, the tests' entry).
 
 use crate::math::Real;
 
@@ -93,7 +93,7 @@ impl EffectiveCache {
     }
 }
 
-/// What [`evaluate`] returns for each lane.
+/// What [`evaluate_lanes`] returns for each lane.
 #[derive(Clone, Copy, Debug, Default)]
 #[repr(align(64))]
 pub(crate) struct PairResult {

@@ -76,9 +76,8 @@ impl<T: Copy> Record<T> {
 
 /// What the contact pass reads of a sphere for every listed pair: its centre and radius.
 /// Four f64s on a 32-byte boundary, so that a record loads as one 256-bit row that never
-/// spans two cache lines (an array of them aligned to 16 bytes only, as the allocator may
-/// give it, had every other record span two: the AVX2 pass ran 14-18 % slower in the steps
-/// after such an allocation).
+/// spans two cache lines (in an array aligned to 16 bytes only, as the allocator may give
+/// it, every other record would span two; what that cost was not measured apart).
 #[derive(Clone, Copy, Debug, Default)]
 #[repr(C, align(32))]
 pub(crate) struct Geo {
