@@ -52,45 +52,6 @@ pub(crate) struct PairBatch {
     pub tangential_factor: Lanes,
     pub tangential_damping: Lanes,
     pub friction: Lanes,
-    /// The effective radii and masses of the last batch evaluated, and what they were
-    /// computed from.
-    pub effective: EffectiveCache,
-}
-
-/// The lanes' effective radii and masses ([`effective`]) and the bits of the radii and
-/// inverse masses they were computed from. In a bed of equal particles every batch has the
-/// same: a batch whose inputs are bitwise those of the last one takes its results (the
-/// same bits as computing them anew) and saves a division per lane.
-#[derive(Clone, Copy, Debug, Default)]
-pub(crate) struct EffectiveCache {
-    valid: bool,
-    key: [[u64; LANES]; 4],
-    r_eff: Lanes,
-    m_eff: Lanes,
-}
-
-impl EffectiveCache {
-    /// The effective radii and masses of batch `b`'s lanes, from the cache when its
-    /// inputs are bitwise the cached ones.
-    #[inline(always)]
-    fn get(&mut self, ri: &Lanes, rj: &Lanes, inv_mi: &Lanes, inv_mj: &Lanes) -> (Lanes, Lanes) {
-        let bits = |v: &Lanes| v.map(Real::to_bits);
-        let key = [bits(ri), bits(rj), bits(inv_mi), bits(inv_mj)];
-        // Any bit that differs, without a call to compare memory (`!=` on the arrays).
-        let differ = key
-            .iter()
-            .flatten()
-            .zip(self.key.iter().flatten())
-            .fold(0, |d, (a, b)| d | (a ^ b));
-        if !self.valid || differ != 0 {
-            for l in 0..LANES {
-                (self.r_eff[l], self.m_eff[l]) = effective(ri[l], rj[l], inv_mi[l], inv_mj[l]);
-            }
-            self.key = key;
-            self.valid = true;
-        }
-        (self.r_eff, self.m_eff)
-    }
 }
 
 /// What [`evaluate_lanes`] returns for each lane.
@@ -114,7 +75,7 @@ pub(crate) struct PairResult {
 /// vector unit this CPU has (the result does not depend on which: see the module doc).
 /// The tests' entry; the pass inlines [`evaluate_lanes`] instead.
 #[cfg(test)]
-pub(crate) fn evaluate(b: &mut PairBatch, dt: Real, out: &mut PairResult) {
+pub(crate) fn evaluate(b: &PairBatch, dt: Real, out: &mut PairResult) {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx512f") {
@@ -131,13 +92,13 @@ pub(crate) fn evaluate(b: &mut PairBatch, dt: Real, out: &mut PairResult) {
 
 #[cfg(all(test, target_arch = "x86_64"))]
 #[target_feature(enable = "avx512f")]
-fn evaluate_avx512(b: &mut PairBatch, dt: Real, out: &mut PairResult) {
+fn evaluate_avx512(b: &PairBatch, dt: Real, out: &mut PairResult) {
     evaluate_lanes(b, dt, out)
 }
 
 #[cfg(all(test, target_arch = "x86_64"))]
 #[target_feature(enable = "avx2")]
-fn evaluate_avx2(b: &mut PairBatch, dt: Real, out: &mut PairResult) {
+fn evaluate_avx2(b: &PairBatch, dt: Real, out: &mut PairResult) {
     evaluate_lanes(b, dt, out)
 }
 
@@ -146,8 +107,7 @@ fn evaluate_avx2(b: &mut PairBatch, dt: Real, out: &mut PairResult) {
 /// root and two divisions per lane) is done only for a batch in which some lane slides
 /// (about one batch in thirteen of a settled bed); lanes that stick keep their spring.
 #[inline(always)]
-pub(crate) fn evaluate_lanes(b: &mut PairBatch, dt: Real, out: &mut PairResult) {
-    let (r_effs, m_effs) = b.effective.get(&b.ri, &b.rj, &b.inv_mi, &b.inv_mj);
+pub(crate) fn evaluate_lanes(b: &PairBatch, dt: Real, out: &mut PairResult) {
     let mut n = [[0.0; LANES]; 3];
     let mut ft = [[0.0; LANES]; 3];
     let mut kt = [0.0; LANES];
@@ -161,7 +121,7 @@ pub(crate) fn evaluate_lanes(b: &mut PairBatch, dt: Real, out: &mut PairResult) 
         let (ri, rj) = (b.ri[l], b.rj[l]);
         let rs = ri + rj;
         let d2 = (dx * dx + dy * dy) + dz * dz;
-        let (r_eff, m_eff) = (r_effs[l], m_effs[l]);
+        let (r_eff, m_eff) = effective(ri, rj, b.inv_mi[l], b.inv_mj[l]);
         let dist = d2.sqrt();
         let inv = 1.0 / dist;
         let (nx, ny, nz) = (dx * inv, dy * inv, dz * inv);
@@ -285,25 +245,13 @@ mod tests {
         let c = PairCoeffs::between(&grain, &grain);
         let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
         let mut sliding = 0;
-        // One batch for all rounds, as in the contact pass: every other round keeps the
-        // last round's radii and masses (its effective ones come from the cache), and the
-        // first lane's alone changes in some others.
-        let mut b = PairBatch::default();
-        let (mut kept, mut one_changed) = (0, 0);
-        for round in 0..200 {
-            let keep = round % 2 == 1;
-            let change_one = round % 6 == 2;
-            kept += keep as usize;
-            one_changed += change_one as usize;
+        for _ in 0..200 {
+            let mut b = PairBatch::default();
             for l in 0..LANES {
-                let (ri, rj) = if keep || change_one && l > 0 {
-                    (b.ri[l], b.rj[l])
-                } else {
-                    (
-                        rng.random_range(0.5e-3..1e-3),
-                        rng.random_range(0.5e-3..1e-3),
-                    )
-                };
+                let (ri, rj) = (
+                    rng.random_range(0.5e-3..1e-3),
+                    rng.random_range(0.5e-3..1e-3),
+                );
                 let dir = Vector::new(
                     rng.random_range(-1.0..1.0),
                     rng.random_range(-1.0..1.0),
@@ -332,10 +280,8 @@ mod tests {
                 put(&mut b.h, h);
                 b.ri[l] = ri;
                 b.rj[l] = rj;
-                if !(keep || change_one && l > 0) {
-                    b.inv_mi[l] = 1.0 / rng.random_range(1e-6..1e-5);
-                    b.inv_mj[l] = 1.0 / rng.random_range(1e-6..1e-5);
-                }
+                b.inv_mi[l] = 1.0 / rng.random_range(1e-6..1e-5);
+                b.inv_mj[l] = 1.0 / rng.random_range(1e-6..1e-5);
                 b.normal_factor[l] = c.normal_factor;
                 b.normal_damping[l] = c.normal_damping_factor;
                 b.tangential_factor[l] = c.tangential_factor;
@@ -343,7 +289,7 @@ mod tests {
                 b.friction[l] = c.friction;
             }
             let mut out = PairResult::default();
-            evaluate(&mut b, 5e-6, &mut out);
+            evaluate(&b, 5e-6, &mut out);
             for l in 0..LANES {
                 let (f, ti, tj, h) = scalar(&b, l, &c, 5e-6);
                 let get = |v: &[Lanes; 3]| Vector::new(v[0][l], v[1][l], v[2][l]);
@@ -360,9 +306,5 @@ mod tests {
         }
         // Both branches of the Coulomb limit were exercised.
         assert!(sliding > 50 && sliding < 1500, "sliding lanes: {sliding}");
-        assert!(
-            kept == 100 && one_changed > 30,
-            "{kept} kept, {one_changed} changed in one lane"
-        );
     }
 }

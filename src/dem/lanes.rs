@@ -926,7 +926,7 @@ mod tests {
                 unsafe { fill_avx2(&mut four, &lanes, geo, kin, &hist, &mats) };
                 assert_eq!(bits(&four), bits(&slow), "AVX2, batch {batch}");
             }
-            super::super::kernel::evaluate(&mut slow, 5e-6, &mut out_slow);
+            super::super::kernel::evaluate(&slow, 5e-6, &mut out_slow);
             let res_bits = |r: &PairResult| {
                 [&r.force, &r.torque_i, &r.torque_j, &r.h]
                     .iter()
