@@ -44,7 +44,9 @@ pub(crate) fn effective(ri: Real, rj: Real, inv_mi: Real, inv_mj: Real) -> (Real
 pub(crate) struct ContactForce {
     /// Force on the first body (the one `normal` points away from) [N].
     pub force: Vector,
-    /// Elastic energy stored in the contact [J] (only when asked for, else 0).
+    /// Elastic energy stored in the contact [J] (only when asked for, else 0). The
+    /// contact pass takes it from the lane kernels, which the tests hold to this law.
+    #[cfg_attr(not(test), allow(dead_code))]
     pub energy: Real,
 }
 

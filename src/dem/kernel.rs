@@ -1,8 +1,11 @@
-//! The sphere-sphere contact law evaluated for a batch of pairs at once.
+//! The contact law evaluated for a batch of sphere-sphere pairs, or of sphere-wall
+//! contacts, at once.
 //!
 //! The contact pass first selects the touching pairs of a chunk of spheres, then evaluates
 //! them [`LANES`] at a time through [`evaluate_lanes`], inlined into the pass compiled for
-//! the CPU's widest vector unit (see [`super::lanes::fill_evaluate`]): the law of
+//! the CPU's widest vector unit (see [`super::lanes::fill_evaluate`]); then it finds the
+//! chunk's wall contacts and evaluates them [`LANES`] at a time through [`evaluate_walls`].
+//! Both share the law ([`law_lanes`]): the law of
 //! [`hertz_mindlin`](super::contact::hertz_mindlin), written lane by lane over arrays, so
 //! that the compiler keeps the lanes in SIMD registers and the long chains of square roots
 //! and divisions of independent contacts run side by side instead of one after another
@@ -12,8 +15,9 @@
 //! multiply-add (Rust never contracts `a * b + c`), and square root and division are
 //! correctly rounded in every instruction set: the results are bitwise those of the scalar
 //! law whatever vector width the CPU offers, so the choice of the pass's implementation at
-//! run time cannot change a trajectory. A unit test holds the two to bitwise equality, on
-//! each vector unit the CPU has (through `evaluate`, the tests' entry).
+//! run time cannot change a trajectory. Unit tests hold both kernels to the scalar law,
+//! bit for bit, on each vector unit the CPU has (the pairs through `evaluate`, the tests'
+//! entry).
 
 use crate::math::Real;
 
@@ -102,26 +106,108 @@ fn evaluate_avx2(b: &PairBatch, dt: Real, out: &mut PairResult) {
     evaluate_lanes(b, dt, out)
 }
 
-/// The law, lane by lane; see [`super::contact`] for the physics. Every expression is
-/// parenthesised as the scalar law evaluates it. The Coulomb limit's rescaling (a square
-/// root and two divisions per lane) is done only for a batch in which some lane slides
-/// (about one batch in thirteen of a settled bed); lanes that stick keep their spring.
+/// One batch of sphere-wall contacts, one per lane, their geometry known (see the wall
+/// contacts of the contact pass): what [`hertz_mindlin`](super::contact::hertz_mindlin)
+/// takes for each.
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(align(64))]
+pub(crate) struct WallBatch {
+    /// Unit normal from the sphere's centre towards the wall.
+    pub n: [Lanes; 3],
+    /// Velocity of the sphere's contact point relative to the wall [m/s].
+    pub v: [Lanes; 3],
+    /// Tangential spring [m].
+    pub h: [Lanes; 3],
+    /// Effective radius (the sphere's, or the curved wall's combined) [m], the sphere's
+    /// body mass [kg] and the overlap [m].
+    pub r_eff: Lanes,
+    pub m_eff: Lanes,
+    pub delta: Lanes,
+    /// The pair's normal, normal damping, tangential and tangential damping factors, and
+    /// the friction the contact slides at.
+    pub coeffs: [Lanes; 5],
+}
+
+/// What [`evaluate_walls`] returns for each lane.
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(align(64))]
+pub(crate) struct WallResult {
+    /// Force on the sphere [N].
+    pub force: [Lanes; 3],
+    /// Updated tangential spring [m].
+    pub h: [Lanes; 3],
+    /// Elastic energy stored in the contact [J].
+    pub energy: Lanes,
+}
+
+/// Evaluates the contact law for every lane of the wall batch `b` with time step `dt`, on
+/// the widest vector unit this CPU has: bitwise what
+/// [`hertz_mindlin`](super::contact::hertz_mindlin) gives each lane (with the energy
+/// asked for), as the pair kernel is (see the module doc).
+pub(crate) fn evaluate_walls(b: &WallBatch, dt: Real, out: &mut WallResult) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has the feature the function is compiled for.
+            return unsafe { evaluate_walls_avx512(b, dt, out) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: as above.
+            return unsafe { evaluate_walls_avx2(b, dt, out) };
+        }
+    }
+    evaluate_wall_lanes(b, dt, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn evaluate_walls_avx512(b: &WallBatch, dt: Real, out: &mut WallResult) {
+    evaluate_wall_lanes(b, dt, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn evaluate_walls_avx2(b: &WallBatch, dt: Real, out: &mut WallResult) {
+    evaluate_wall_lanes(b, dt, out)
+}
+
+/// The law for a wall batch, lane by lane (see [`law_lanes`]).
+#[inline(always)]
+fn evaluate_wall_lanes(b: &WallBatch, dt: Real, out: &mut WallResult) {
+    let [normal, normal_damping, tangential, tangential_damping, friction] = &b.coeffs;
+    let law = Law {
+        coeffs: [
+            normal,
+            normal_damping,
+            tangential,
+            tangential_damping,
+            friction,
+        ],
+        r_eff: &b.r_eff,
+        m_eff: &b.m_eff,
+        delta: &b.delta,
+        n: &b.n,
+        v: &b.v,
+        h: &b.h,
+    };
+    law_lanes(&law, dt, &mut out.force, &mut out.h, &mut out.energy);
+}
+
+/// The pair kernel, lane by lane: the pair's geometry, then the law ([`law_lanes`]), then
+/// the torques. Every expression is parenthesised as the scalar code evaluates it.
 #[inline(always)]
 pub(crate) fn evaluate_lanes(b: &PairBatch, dt: Real, out: &mut PairResult) {
     let mut n = [[0.0; LANES]; 3];
-    let mut ft = [[0.0; LANES]; 3];
-    let mut kt = [0.0; LANES];
-    let mut fn_mag = [0.0; LANES];
-    let mut f_el = [0.0; LANES];
-    let mut limit = [0.0; LANES];
-    let mut ft2 = [0.0; LANES];
+    let mut v = [[0.0; LANES]; 3];
+    let mut r_eff = [0.0; LANES];
+    let mut m_eff = [0.0; LANES];
     let mut lever = [[0.0; LANES]; 2];
     for l in 0..LANES {
         let (dx, dy, dz) = (b.d[0][l], b.d[1][l], b.d[2][l]);
         let (ri, rj) = (b.ri[l], b.rj[l]);
         let rs = ri + rj;
         let d2 = (dx * dx + dy * dy) + dz * dz;
-        let (r_eff, m_eff) = effective(ri, rj, b.inv_mi[l], b.inv_mj[l]);
+        (r_eff[l], m_eff[l]) = effective(ri, rj, b.inv_mi[l], b.inv_mj[l]);
         let dist = d2.sqrt();
         let inv = 1.0 / dist;
         let (nx, ny, nz) = (dx * inv, dy * inv, dz * inv);
@@ -131,61 +217,34 @@ pub(crate) fn evaluate_lanes(b: &PairBatch, dt: Real, out: &mut PairResult) {
         let ax = b.wi[0][l] * li + b.wj[0][l] * lj;
         let ay = b.wi[1][l] * li + b.wj[1][l] * lj;
         let az = b.wi[2][l] * li + b.wj[2][l] * lj;
-        let vx = (b.vi[0][l] - b.vj[0][l]) + (ay * nz - az * ny);
-        let vy = (b.vi[1][l] - b.vj[1][l]) + (az * nx - ax * nz);
-        let vz = (b.vi[2][l] - b.vj[2][l]) + (ax * ny - ay * nx);
-
-        let sqrt_rd = (r_eff * delta).sqrt();
-        let el = (b.normal_factor[l] * sqrt_rd) * delta;
-        let vn = (vx * nx + vy * ny) + vz * nz;
-        let root = (m_eff * sqrt_rd).sqrt();
-        let fnm = (el + (b.normal_damping[l] * root) * vn).max(0.0);
-        let (vtx, vty, vtz) = (vx - nx * vn, vy - ny * vn, vz - nz * vn);
-        let (hx, hy, hz) = (b.h[0][l], b.h[1][l], b.h[2][l]);
-        let hn = (hx * nx + hy * ny) + hz * nz;
-        let xx = (hx - nx * hn) + vtx * dt;
-        let xy = (hy - ny * hn) + vty * dt;
-        let xz = (hz - nz * hn) + vtz * dt;
-        let k = b.tangential_factor[l] * sqrt_rd;
-        let damp_t = b.tangential_damping[l] * root;
-        let ftx = -(xx * k) - vtx * damp_t;
-        let fty = -(xy * k) - vty * damp_t;
-        let ftz = -(xz * k) - vtz * damp_t;
-        let lim = b.friction[l] * fnm;
+        v[0][l] = (b.vi[0][l] - b.vj[0][l]) + (ay * nz - az * ny);
+        v[1][l] = (b.vi[1][l] - b.vj[1][l]) + (az * nx - ax * nz);
+        v[2][l] = (b.vi[2][l] - b.vj[2][l]) + (ax * ny - ay * nx);
         (n[0][l], n[1][l], n[2][l]) = (nx, ny, nz);
-        (ft[0][l], ft[1][l], ft[2][l]) = (ftx, fty, ftz);
-        (out.h[0][l], out.h[1][l], out.h[2][l]) = (xx, xy, xz);
-        (kt[l], fn_mag[l], f_el[l], limit[l]) = (k, fnm, el, lim);
-        ft2[l] = (ftx * ftx + fty * fty) + ftz * ftz;
         (lever[0][l], lever[1][l]) = (li, lj);
         out.delta[l] = delta;
     }
-    let slides: [bool; LANES] = std::array::from_fn(|l| ft2[l] > limit[l] * limit[l]);
-    if slides.iter().any(|&s| s) {
-        for l in 0..LANES {
-            if slides[l] {
-                // A sliding lane has `ft2 > 0`.
-                let scale = limit[l] / ft2[l].sqrt();
-                let back = -1.0 / kt[l];
-                let spring = kt[l] > 0.0;
-                for (f, h) in ft.iter_mut().zip(out.h.iter_mut()) {
-                    f[l] *= scale;
-                    h[l] = if spring { f[l] * back } else { 0.0 };
-                }
-            }
-        }
-    }
+    let law = Law {
+        coeffs: [
+            &b.normal_factor,
+            &b.normal_damping,
+            &b.tangential_factor,
+            &b.tangential_damping,
+            &b.friction,
+        ],
+        r_eff: &r_eff,
+        m_eff: &m_eff,
+        delta: &out.delta,
+        n: &n,
+        v: &v,
+        h: &b.h,
+    };
+    let mut force = [[0.0; LANES]; 3];
+    law_lanes(&law, dt, &mut force, &mut out.h, &mut out.energy);
+    out.force = force;
     for l in 0..LANES {
         let (nx, ny, nz) = (n[0][l], n[1][l], n[2][l]);
-        let (hx, hy, hz) = (out.h[0][l], out.h[1][l], out.h[2][l]);
-        let delta = out.delta[l];
-        out.energy[l] = (0.4 * f_el[l]) * delta + (0.5 * kt[l]) * ((hx * hx + hy * hy) + hz * hz);
-        let fx = ft[0][l] - nx * fn_mag[l];
-        let fy = ft[1][l] - ny * fn_mag[l];
-        let fz = ft[2][l] - nz * fn_mag[l];
-        out.force[0][l] = fx;
-        out.force[1][l] = fy;
-        out.force[2][l] = fz;
+        let (fx, fy, fz) = (force[0][l], force[1][l], force[2][l]);
         let tx = ny * fz - nz * fy;
         let ty = nz * fx - nx * fz;
         let tz = nx * fy - ny * fx;
@@ -196,6 +255,87 @@ pub(crate) fn evaluate_lanes(b: &PairBatch, dt: Real, out: &mut PairResult) {
         out.torque_j[0][l] = tx * lj;
         out.torque_j[1][l] = ty * lj;
         out.torque_j[2][l] = tz * lj;
+    }
+}
+
+/// What the law takes for a batch of contacts whose geometry is known, lane by lane: the
+/// pair's normal, normal damping, tangential and tangential damping factors and the
+/// friction it slides at ([`super::material::PairCoeffs`]), the effective radius and
+/// mass, the overlap, the unit normal from the first body, the relative velocity of its
+/// contact point and the tangential spring.
+struct Law<'a> {
+    coeffs: [&'a Lanes; 5],
+    r_eff: &'a Lanes,
+    m_eff: &'a Lanes,
+    delta: &'a Lanes,
+    n: &'a [Lanes; 3],
+    v: &'a [Lanes; 3],
+    h: &'a [Lanes; 3],
+}
+
+/// The law of [`hertz_mindlin`](super::contact::hertz_mindlin), lane by lane over arrays
+/// (see [`super::contact`] for the physics), every expression parenthesised as it
+/// evaluates it: the force on the first body, the new spring and the elastic energy of
+/// each lane. The Coulomb limit's rescaling (a square root and two divisions per lane)
+/// is done only for a batch in which some lane slides (about one batch in thirteen of a
+/// settled bed); lanes that stick keep their spring.
+#[inline(always)]
+fn law_lanes(c: &Law, dt: Real, force: &mut [Lanes; 3], xi: &mut [Lanes; 3], energy: &mut Lanes) {
+    let [normal, normal_damping, tangential, tangential_damping, friction] = c.coeffs;
+    let (n, v, h) = (c.n, c.v, c.h);
+    let mut ft = [[0.0; LANES]; 3];
+    let mut kt = [0.0; LANES];
+    let mut fn_mag = [0.0; LANES];
+    let mut f_el = [0.0; LANES];
+    let mut limit = [0.0; LANES];
+    let mut ft2 = [0.0; LANES];
+    for l in 0..LANES {
+        let (nx, ny, nz) = (n[0][l], n[1][l], n[2][l]);
+        let (vx, vy, vz) = (v[0][l], v[1][l], v[2][l]);
+        let delta = c.delta[l];
+        let sqrt_rd = (c.r_eff[l] * delta).sqrt();
+        let el = (normal[l] * sqrt_rd) * delta;
+        let vn = (vx * nx + vy * ny) + vz * nz;
+        let root = (c.m_eff[l] * sqrt_rd).sqrt();
+        let fnm = (el + (normal_damping[l] * root) * vn).max(0.0);
+        let (vtx, vty, vtz) = (vx - nx * vn, vy - ny * vn, vz - nz * vn);
+        let (hx, hy, hz) = (h[0][l], h[1][l], h[2][l]);
+        let hn = (hx * nx + hy * ny) + hz * nz;
+        let xx = (hx - nx * hn) + vtx * dt;
+        let xy = (hy - ny * hn) + vty * dt;
+        let xz = (hz - nz * hn) + vtz * dt;
+        let k = tangential[l] * sqrt_rd;
+        let damp_t = tangential_damping[l] * root;
+        let ftx = -(xx * k) - vtx * damp_t;
+        let fty = -(xy * k) - vty * damp_t;
+        let ftz = -(xz * k) - vtz * damp_t;
+        (ft[0][l], ft[1][l], ft[2][l]) = (ftx, fty, ftz);
+        (xi[0][l], xi[1][l], xi[2][l]) = (xx, xy, xz);
+        (kt[l], fn_mag[l], f_el[l]) = (k, fnm, el);
+        limit[l] = friction[l] * fnm;
+        ft2[l] = (ftx * ftx + fty * fty) + ftz * ftz;
+    }
+    let slides: [bool; LANES] = std::array::from_fn(|l| ft2[l] > limit[l] * limit[l]);
+    if slides.iter().any(|&s| s) {
+        for l in 0..LANES {
+            if slides[l] {
+                // A sliding lane has `ft2 > 0`.
+                let scale = limit[l] / ft2[l].sqrt();
+                let back = -1.0 / kt[l];
+                let spring = kt[l] > 0.0;
+                for (f, h) in ft.iter_mut().zip(xi.iter_mut()) {
+                    f[l] *= scale;
+                    h[l] = if spring { f[l] * back } else { 0.0 };
+                }
+            }
+        }
+    }
+    for l in 0..LANES {
+        let (hx, hy, hz) = (xi[0][l], xi[1][l], xi[2][l]);
+        energy[l] = (0.4 * f_el[l]) * c.delta[l] + (0.5 * kt[l]) * ((hx * hx + hy * hy) + hz * hz);
+        force[0][l] = ft[0][l] - n[0][l] * fn_mag[l];
+        force[1][l] = ft[1][l] - n[1][l] * fn_mag[l];
+        force[2][l] = ft[2][l] - n[2][l] * fn_mag[l];
     }
 }
 
@@ -306,5 +446,118 @@ mod tests {
         }
         // Both branches of the Coulomb limit were exercised.
         assert!(sliding > 50 && sliding < 1500, "sliding lanes: {sliding}");
+    }
+
+    /// The wall kernel against the scalar law, lane by lane, bit for bit: contacts that
+    /// stick, slide, separate fast enough that damping cancels the normal force, and
+    /// pinned ones (friction 1e30, as a tack's).
+    #[test]
+    fn wall_lanes_are_bitwise_the_scalar_law() {
+        let grain = Material {
+            name: "grain".into(),
+            young: 1e7,
+            poisson: 0.3,
+            density: 1170.0,
+            friction: 0.5,
+            restitution: 0.5,
+        };
+        let steel = Material {
+            name: "steel".into(),
+            young: 2e11,
+            poisson: 0.29,
+            density: 7850.0,
+            friction: 0.3,
+            restitution: 0.8,
+        };
+        let c = PairCoeffs::between(&grain, &steel);
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
+        let (mut sliding, mut sticking, mut pulled, mut pinned) = (0, 0, 0, 0);
+        for round in 0..300 {
+            let mut b = WallBatch::default();
+            for l in 0..LANES {
+                let mut r3 = |s: Real| {
+                    Vector::new(
+                        rng.random_range(-s..s),
+                        rng.random_range(-s..s),
+                        rng.random_range(-s..s),
+                    )
+                };
+                let (n, v, h) = (r3(1.0).normalize(), r3(0.5), r3(2e-5));
+                // Every third round has a lane leave fast: damping outweighs the spring.
+                let v = if round % 3 == 0 && l == 1 {
+                    v - n * 5.0
+                } else {
+                    v
+                };
+                for e in 0..3 {
+                    (b.n[e][l], b.v[e][l], b.h[e][l]) = (n[e], v[e], h[e]);
+                }
+                b.r_eff[l] = rng.random_range(0.5e-3..3e-3);
+                b.m_eff[l] = 1.0 / rng.random_range(1e5..1e6);
+                b.delta[l] = rng.random_range(0.0..2e-5);
+                let mu = if l == 7 && round % 2 == 0 {
+                    crate::dem::pipeline::PINNED_FRICTION
+                } else {
+                    c.friction
+                };
+                let factors = [
+                    c.normal_factor,
+                    c.normal_damping_factor,
+                    c.tangential_factor,
+                    c.tangential_damping_factor,
+                    mu,
+                ];
+                for (lanes, f) in b.coeffs.iter_mut().zip(factors) {
+                    lanes[l] = f;
+                }
+            }
+            // Each instruction set the CPU has, and none.
+            let mut outs = vec![WallResult::default()];
+            evaluate_wall_lanes(&b, 5e-6, &mut outs[0]);
+            #[cfg(target_arch = "x86_64")]
+            for (has, f) in [
+                (
+                    std::arch::is_x86_feature_detected!("avx2"),
+                    evaluate_walls_avx2 as unsafe fn(&WallBatch, Real, &mut WallResult),
+                ),
+                (
+                    std::arch::is_x86_feature_detected!("avx512f"),
+                    evaluate_walls_avx512,
+                ),
+            ] {
+                if has {
+                    let mut out = WallResult::default();
+                    // SAFETY: the CPU has the feature the function is compiled for.
+                    unsafe { f(&b, 5e-6, &mut out) };
+                    outs.push(out);
+                }
+            }
+            for l in 0..LANES {
+                let get = |v: &[Lanes; 3]| Vector::new(v[0][l], v[1][l], v[2][l]);
+                let mut h = get(&b.h);
+                let mu = b.coeffs[4][l];
+                let (r_eff, m_eff, delta) = (b.r_eff[l], b.m_eff[l], b.delta[l]);
+                let (n, v) = (get(&b.n), get(&b.v));
+                let cf = hertz_mindlin(&c, mu, r_eff, m_eff, delta, &n, &v, &mut h, 5e-6, true);
+                let bits = |v: Vector| v.map(|x| x.to_bits());
+                for out in &outs {
+                    assert_eq!(bits(get(&out.force)), bits(cf.force), "force, lane {l}");
+                    assert_eq!(bits(get(&out.h)), bits(h), "spring, lane {l}");
+                    let energy = out.energy[l].to_bits();
+                    assert_eq!(energy, cf.energy.to_bits(), "energy, lane {l}");
+                }
+                let normal = -cf.force.dot(&n);
+                let tangential = (cf.force + n * normal).norm();
+                let slides = tangential >= 0.999 * mu * normal;
+                sliding += (slides && normal > 0.0) as usize;
+                sticking += (!slides && normal > 0.0) as usize;
+                pulled += (normal == 0.0) as usize;
+                pinned += (mu > 1.0) as usize;
+            }
+        }
+        assert!(
+            sliding > 50 && sticking > 50 && pulled > 50 && pinned > 100,
+            "{sliding} sliding, {sticking} sticking, {pulled} pulled, {pinned} pinned"
+        );
     }
 }

@@ -33,9 +33,8 @@ use rayon::prelude::*;
 
 use crate::math::{Real, Rotation, Vector};
 
-use super::contact::hertz_mindlin;
 use super::error::BlowUp;
-use super::kernel::{PairBatch, PairResult, LANES};
+use super::kernel::{self, PairBatch, PairResult, WallBatch, WallResult, LANES};
 use super::lanes::{self, Geo, Kin, Near, Record, Touch};
 use super::mass::BodyTemplate;
 use super::material::{MaterialId, MaterialSet};
@@ -3133,7 +3132,12 @@ fn contact_chunk_in(
         }
     }
     st.touching = n_touch as u64;
-    // c. Wall contacts.
+    // c. Wall contacts: found sphere by sphere, evaluated LANES at a time (in the order
+    // found), their forces added in that order, as one by one (the same bits).
+    let mut wb = WallBatch::default();
+    let mut wr = WallResult::default();
+    let mut found: [WallFound; LANES] = [WallFound::default(); LANES];
+    let mut n_found = 0;
     for k in 0..len {
         let i = s0 + k;
         // A wall's history is non-zero only while touching, and a sphere whose
@@ -3146,11 +3150,6 @@ fn contact_chunk_in(
         let (gi, ki) = (geo[i].get(), kin[i].get());
         let (xi, vi, wi, ri) = (gi.x, ki.v, ki.w, gi.r);
         let (inv_mi, mat_i) = (ki.inv_m, ki.material());
-        let PairOut {
-            force: mut f,
-            torque: mut t,
-            ..
-        } = acc[k];
         for (w, wall) in walls.iter().enumerate() {
             if w < 64 && bits & (1 << w) == 0 {
                 continue;
@@ -3172,33 +3171,98 @@ fn contact_chunk_in(
             } else {
                 coeffs.friction
             };
-            let cf = hertz_mindlin(
-                coeffs,
+            let l = n_found;
+            for e in 0..3 {
+                wb.n[e][l] = touch.normal[e];
+                wb.v[e][l] = v_rel[e];
+                wb.h[e][l] = hw[e];
+            }
+            (wb.r_eff[l], wb.m_eff[l], wb.delta[l]) = (touch.radius, 1.0 / inv_mi, touch.delta);
+            let factors = [
+                coeffs.normal_factor,
+                coeffs.normal_damping_factor,
+                coeffs.tangential_factor,
+                coeffs.tangential_damping_factor,
                 mu,
-                touch.radius,
-                1.0 / inv_mi,
-                touch.delta,
-                &touch.normal,
-                &v_rel,
-                hw,
-                dt,
-                want_energy,
-            );
-            f += cf.force;
-            t += lever.cross(&cf.force);
-            st.energy += cf.energy;
-            let ws = &mut st.walls[w];
-            ws.force -= cf.force;
-            ws.torque -= (xi + lever - wall.origin).cross(&cf.force);
-            ws.contacts += 1;
+            ];
+            for (c, f) in wb.coeffs.iter_mut().zip(factors) {
+                c[l] = f;
+            }
+            found[l] = WallFound {
+                sphere: k as u32,
+                wall: w as u32,
+                arm: lever,
+                at: xi + lever,
+            };
+            n_found += 1;
+            st.walls[w].contacts += 1;
             st.wall_touching += 1;
             if touch.delta > st.wall_worst.0 * ri {
                 st.wall_worst = (touch.delta / ri, i as u32, w as u32);
             }
+            if n_found == LANES {
+                add_wall_forces(
+                    &wb,
+                    &mut wr,
+                    &found,
+                    acc,
+                    wh,
+                    walls,
+                    &mut st,
+                    dt,
+                    want_energy,
+                );
+                n_found = 0;
+            }
         }
-        acc[k] = PairOut::new(f, t);
+    }
+    if n_found > 0 {
+        let last = &found[..n_found];
+        add_wall_forces(&wb, &mut wr, last, acc, wh, walls, &mut st, dt, want_energy);
     }
     st
+}
+
+/// A wall contact of the contact pass waiting in a [`WallBatch`]: the chunk's sphere, the
+/// wall, the lever from the sphere's centre to the contact point, and that point.
+#[derive(Clone, Copy, Default)]
+struct WallFound {
+    sphere: u32,
+    wall: u32,
+    arm: Vector,
+    at: Vector,
+}
+
+/// Evaluates the wall contacts `found` (the first lanes of `b`) and adds, in their order,
+/// their forces and torques to the spheres' sums `acc` and to the walls' in `st`, their
+/// energies to `st`'s, and stores their springs in `wh`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn add_wall_forces(
+    b: &WallBatch,
+    r: &mut WallResult,
+    found: &[WallFound],
+    acc: &mut [PairOut],
+    wh: &mut [Vector],
+    walls: &[Wall],
+    st: &mut ChunkStats,
+    dt: Real,
+    want_energy: bool,
+) {
+    kernel::evaluate_walls(b, dt, r);
+    let nw = walls.len();
+    for (l, c) in found.iter().enumerate() {
+        let (k, w) = (c.sphere as usize, c.wall as usize);
+        let force = Vector::new(r.force[0][l], r.force[1][l], r.force[2][l]);
+        wh[k * nw + w] = Vector::new(r.h[0][l], r.h[1][l], r.h[2][l]);
+        let sum = &mut acc[k];
+        sum.force += force;
+        sum.torque += c.arm.cross(&force);
+        st.energy += if want_energy { r.energy[l] } else { 0.0 };
+        let ws = &mut st.walls[w];
+        ws.force -= force;
+        ws.torque -= (c.at - walls[w].origin).cross(&force);
+    }
 }
 
 /// Bodies per chunk of the body passes: about [`SPHERE_CHUNK`] spheres' worth, at least 16
