@@ -75,35 +75,52 @@ pub(crate) struct PairResult {
     pub energy: Lanes,
 }
 
-/// Evaluates the contact law for every lane of `b` with time step `dt`, on the widest
-/// vector unit this CPU has (the result does not depend on which: see the module doc).
-/// The tests' entry; the pass inlines [`evaluate_lanes`] instead.
+/// Defines `$name(b, dt, out)`, which runs `$lanes` compiled for the widest vector unit
+/// this CPU has, and the two compiled versions it chooses from, `$avx512` and `$avx2`
+/// (the tests call each); elsewhere, `$lanes` as compiled for the baseline.
+macro_rules! on_widest_unit {
+    (
+        $(#[$attr:meta])*
+        fn $name:ident($batch:ty, $result:ty) = $lanes:ident,
+            avx512: $avx512:ident, avx2: $avx2:ident;
+    ) => {
+        $(#[$attr])*
+        pub(crate) fn $name(b: &$batch, dt: Real, out: &mut $result) {
+            #[cfg(target_arch = "x86_64")]
+            {
+                if std::arch::is_x86_feature_detected!("avx512f") {
+                    // SAFETY: the CPU has the feature the function is compiled for.
+                    return unsafe { $avx512(b, dt, out) };
+                }
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: as above.
+                    return unsafe { $avx2(b, dt, out) };
+                }
+            }
+            $lanes(b, dt, out)
+        }
+
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx512f")]
+        fn $avx512(b: &$batch, dt: Real, out: &mut $result) {
+            $lanes(b, dt, out)
+        }
+
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2")]
+        fn $avx2(b: &$batch, dt: Real, out: &mut $result) {
+            $lanes(b, dt, out)
+        }
+    };
+}
+
 #[cfg(test)]
-pub(crate) fn evaluate(b: &PairBatch, dt: Real, out: &mut PairResult) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU has the feature the function is compiled for.
-            return unsafe { evaluate_avx512(b, dt, out) };
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: as above.
-            return unsafe { evaluate_avx2(b, dt, out) };
-        }
-    }
-    evaluate_lanes(b, dt, out)
-}
-
-#[cfg(all(test, target_arch = "x86_64"))]
-#[target_feature(enable = "avx512f")]
-fn evaluate_avx512(b: &PairBatch, dt: Real, out: &mut PairResult) {
-    evaluate_lanes(b, dt, out)
-}
-
-#[cfg(all(test, target_arch = "x86_64"))]
-#[target_feature(enable = "avx2")]
-fn evaluate_avx2(b: &PairBatch, dt: Real, out: &mut PairResult) {
-    evaluate_lanes(b, dt, out)
+on_widest_unit! {
+    /// Evaluates the contact law for every lane of `b` with time step `dt`, on the widest
+    /// vector unit this CPU has (the result does not depend on which: see the module doc).
+    /// The tests' entry; the pass inlines [`evaluate_lanes`] instead.
+    fn evaluate(PairBatch, PairResult) = evaluate_lanes,
+        avx512: evaluate_avx512, avx2: evaluate_avx2;
 }
 
 /// One batch of sphere-wall contacts, one per lane, their geometry known (see the wall
@@ -140,35 +157,13 @@ pub(crate) struct WallResult {
     pub energy: Lanes,
 }
 
-/// Evaluates the contact law for every lane of the wall batch `b` with time step `dt`, on
-/// the widest vector unit this CPU has: bitwise what
-/// [`hertz_mindlin`](super::contact::hertz_mindlin) gives each lane (with the energy
-/// asked for), as the pair kernel is (see the module doc).
-pub(crate) fn evaluate_walls(b: &WallBatch, dt: Real, out: &mut WallResult) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU has the feature the function is compiled for.
-            return unsafe { evaluate_walls_avx512(b, dt, out) };
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: as above.
-            return unsafe { evaluate_walls_avx2(b, dt, out) };
-        }
-    }
-    evaluate_wall_lanes(b, dt, out)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn evaluate_walls_avx512(b: &WallBatch, dt: Real, out: &mut WallResult) {
-    evaluate_wall_lanes(b, dt, out)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn evaluate_walls_avx2(b: &WallBatch, dt: Real, out: &mut WallResult) {
-    evaluate_wall_lanes(b, dt, out)
+on_widest_unit! {
+    /// Evaluates the contact law for every lane of the wall batch `b` with time step `dt`,
+    /// on the widest vector unit this CPU has: bitwise what
+    /// [`hertz_mindlin`](super::contact::hertz_mindlin) gives each lane (with the energy
+    /// asked for), as the pair kernel is (see the module doc).
+    fn evaluate_walls(WallBatch, WallResult) = evaluate_wall_lanes,
+        avx512: evaluate_walls_avx512, avx2: evaluate_walls_avx2;
 }
 
 /// The law for a wall batch, lane by lane (see [`law_lanes`]).
@@ -347,6 +342,18 @@ mod tests {
     use crate::math::Vector;
     use rand::{RngExt, SeedableRng};
 
+    /// The bench beds' particle material.
+    fn grain() -> Material {
+        Material {
+            name: "grain".into(),
+            young: 1e7,
+            poisson: 0.3,
+            density: 1170.0,
+            friction: 0.5,
+            restitution: 0.5,
+        }
+    }
+
     /// The scalar path: the law of `contact.rs` with the pair geometry of the contact pass.
     fn scalar(
         b: &PairBatch,
@@ -374,14 +381,7 @@ mod tests {
 
     #[test]
     fn lanes_are_bitwise_the_scalar_law() {
-        let grain = Material {
-            name: "grain".into(),
-            young: 1e7,
-            poisson: 0.3,
-            density: 1170.0,
-            friction: 0.5,
-            restitution: 0.5,
-        };
+        let grain = grain();
         let c = PairCoeffs::between(&grain, &grain);
         let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
         let mut sliding = 0;
@@ -453,14 +453,7 @@ mod tests {
     /// pinned ones (friction 1e30, as a tack's).
     #[test]
     fn wall_lanes_are_bitwise_the_scalar_law() {
-        let grain = Material {
-            name: "grain".into(),
-            young: 1e7,
-            poisson: 0.3,
-            density: 1170.0,
-            friction: 0.5,
-            restitution: 0.5,
-        };
+        let grain = grain();
         let steel = Material {
             name: "steel".into(),
             young: 2e11,
@@ -500,14 +493,7 @@ mod tests {
                 } else {
                     c.friction
                 };
-                let factors = [
-                    c.normal_factor,
-                    c.normal_damping_factor,
-                    c.tangential_factor,
-                    c.tangential_damping_factor,
-                    mu,
-                ];
-                for (lanes, f) in b.coeffs.iter_mut().zip(factors) {
+                for (lanes, f) in b.coeffs.iter_mut().zip(c.law_factors(mu)) {
                     lanes[l] = f;
                 }
             }

@@ -126,6 +126,19 @@ pub struct PairCoeffs {
 }
 
 impl PairCoeffs {
+    /// What the lane kernels take of these coefficients, in their order: the normal,
+    /// normal damping, tangential and tangential damping factors, and `friction` (the
+    /// pair's, or a pinning wall's).
+    pub(crate) fn law_factors(&self, friction: Real) -> [Real; 5] {
+        [
+            self.normal_factor,
+            self.normal_damping_factor,
+            self.tangential_factor,
+            self.tangential_damping_factor,
+            friction,
+        ]
+    }
+
     /// Coefficients for a contact between materials `a` and `b`.
     pub fn between(a: &Material, b: &Material) -> PairCoeffs {
         let e_star = 1.0

@@ -3178,14 +3178,7 @@ fn contact_chunk_in(
                 wb.h[e][l] = hw[e];
             }
             (wb.r_eff[l], wb.m_eff[l], wb.delta[l]) = (touch.radius, 1.0 / inv_mi, touch.delta);
-            let factors = [
-                coeffs.normal_factor,
-                coeffs.normal_damping_factor,
-                coeffs.tangential_factor,
-                coeffs.tangential_damping_factor,
-                mu,
-            ];
-            for (c, f) in wb.coeffs.iter_mut().zip(factors) {
+            for (c, f) in wb.coeffs.iter_mut().zip(coeffs.law_factors(mu)) {
                 c[l] = f;
             }
             found[l] = WallFound {
