@@ -2407,6 +2407,8 @@ struct InOrderDone {
     times: Vec<(usize, f64)>,
     /// Seconds from the start of the pass to its own start.
     lag: f64,
+    /// Seconds from the start of the pass to when it found no chunk left to take.
+    end: f64,
 }
 
 /// What the in-order pass took per chunk, and how late each of its threads started, as
@@ -2418,12 +2420,24 @@ struct InOrderDone {
 /// thread done first waited on the other for about a chunk's time each step (a tenth of
 /// the pass); taking over ranges does not help when the other's last chunk is already
 /// taken. The cut decides only which thread does what: the results are the same bits.
+///
+/// A group's finish counts in its own chunk's time, but the thread that completes the
+/// last chunk the group needs does it: the groups just above a cut need the chunks just
+/// below it, which the lower thread takes last, so it finishes them at the end of its
+/// range, where the other cannot take them over. On z-1000, where finishing the clumps is
+/// most of the pass, the upper thread waited some 60 us of a 230 us step for that work.
+/// So each thread's cut also follows how late it ended against the others (`bias`), until
+/// the threads end together.
 #[derive(Default)]
 struct PassTimes {
     /// Per chunk, seconds: its contacts and the finish of its group [s].
     chunk: Vec<f64>,
     /// Per thread, seconds from the start of the pass to its own [s].
     lag: Vec<f64>,
+    /// Per thread, seconds its share of the pass is cut short by: the sum over passes of
+    /// a quarter of how much later than the threads' mean it ended (each pass's at most a
+    /// mean chunk's time; the sum at most four, either way) [s].
+    bias: Vec<f64>,
 }
 
 impl PassTimes {
@@ -2443,7 +2457,7 @@ impl PassTimes {
         let (mut front, mut c, mut done, mut goal) = (0, 0, 0.0, 0.0);
         let mut ranges = Vec::with_capacity(parts);
         for (t, lag) in self.lag.iter().enumerate() {
-            goal += each - lag;
+            goal += each - lag - self.bias.get(t).copied().unwrap_or(0.0);
             if t + 1 == parts {
                 c = n;
             }
@@ -2477,6 +2491,7 @@ impl PassTimes {
         if fresh {
             self.chunk = took.clone();
             self.lag = vec![0.0; out.len()];
+            self.bias = vec![0.0; out.len()];
         }
         let w = if fresh { 1.0 } else { PassTimes::LAST };
         let per_chunk = self.chunk.iter().sum::<f64>() / n.max(1) as f64;
@@ -2485,6 +2500,13 @@ impl PassTimes {
         }
         for (mean, done) in self.lag.iter_mut().zip(out) {
             *mean += w * (done.lag.min(per_chunk) - *mean);
+        }
+        // How much later than the mean each ended, as far as a mean chunk's time (a thread
+        // held up by the host moves the cut no more than that in a pass).
+        let mean_end = out.iter().map(|d| d.end).sum::<f64>() / out.len().max(1) as f64;
+        for (bias, done) in self.bias.iter_mut().zip(out) {
+            let late = (done.end - mean_end).clamp(-per_chunk, per_chunk);
+            *bias = (*bias + PassTimes::LAST * late).clamp(-4.0 * per_chunk, 4.0 * per_chunk);
         }
     }
 }
@@ -2595,12 +2617,14 @@ fn work_in_order(
         }
     }
     hot.append(&mut cold);
+    let end = pass_start.elapsed().as_secs_f64();
     st.wait_for_others();
     InOrderDone {
         flags,
         held: hot,
         times,
         lag,
+        end,
     }
 }
 
@@ -3721,6 +3745,7 @@ mod tests {
             held: Vec::new(),
             times,
             lag,
+            end: 0.0,
         };
         times.learn(
             3,
@@ -3748,6 +3773,36 @@ mod tests {
         );
         times.learn(2, &[pass(vec![(0, 5.0)], 4.0), pass(vec![(1, 2.0)], 1.0)]);
         assert_eq!((times.chunk, times.lag), (vec![5.0, 2.0], vec![3.5, 1.0]));
+        // A thread that ended after the others has its share cut, by a quarter of how
+        // late it was per pass (a mean chunk's time at most: 2 as 1), up to four mean
+        // chunks.
+        let mut times = PassTimes::default();
+        let ended = |times: Vec<(usize, f64)>, end| InOrderDone {
+            flags: Vec::new(),
+            held: Vec::new(),
+            times,
+            lag: 0.0,
+            end,
+        };
+        let late_low = |times: &mut PassTimes, late: f64| {
+            let low = ended(vec![(0, 1.0), (1, 1.0), (2, 1.0)], 3.0 + late);
+            times.learn(6, &[low, ended(vec![(3, 1.0), (4, 1.0), (5, 1.0)], 3.0)]);
+        };
+        late_low(&mut times, 4.0);
+        assert_eq!(times.bias, [0.25, -0.25]);
+        assert_eq!(ranges(&times, 6, 2), [(0, 3), (3, 6)]);
+        for _ in 0..3 {
+            late_low(&mut times, 4.0);
+        }
+        assert_eq!(times.bias, [1.0, -1.0]);
+        assert_eq!(ranges(&times, 6, 2), [(0, 2), (2, 6)]);
+        for _ in 0..40 {
+            late_low(&mut times, 4.0);
+        }
+        assert_eq!(times.bias, [4.0, -4.0]);
+        // Ending together keeps the cut where it is.
+        late_low(&mut times, 0.0);
+        assert_eq!(times.bias, [4.0, -4.0]);
     }
 
     /// Parts that take the fronts of their ranges and, done, the upper halves of the
