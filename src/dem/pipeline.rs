@@ -3778,11 +3778,8 @@ mod tests {
         // chunks.
         let mut times = PassTimes::default();
         let ended = |times: Vec<(usize, f64)>, end| InOrderDone {
-            flags: Vec::new(),
-            held: Vec::new(),
-            times,
-            lag: 0.0,
             end,
+            ..pass(times, 0.0)
         };
         let late_low = |times: &mut PassTimes, late: f64| {
             let low = ended(vec![(0, 1.0), (1, 1.0), (2, 1.0)], 3.0 + late);
