@@ -17,6 +17,8 @@
 //!   not I/O errors; a partial line at end of stream is dropped ([`codec`]).
 //! - **Server.** Carries lines between one connection and a device loop, strictly in order,
 //!   one reply per query; several TCP clients share one device ([`server`]).
+//! - **Listeners.** An accept that fails (out of file descriptors) is reported and retried
+//!   with a back-off; a port never closes by itself ([`accept`]).
 //! - **Client.** Sends lines and reads query replies over any transport, with an optional
 //!   timeout ([`client`]).
 //! - **Telemetry.** One header line, then `<seq>,<time>,<v1>,...` sample lines and
@@ -28,6 +30,7 @@
 //! client, telemetry writer and serial link are the thin async shells around them, generic
 //! over any `AsyncRead + AsyncWrite` (a duplex "serial" link, TCP).
 
+pub mod accept;
 pub mod client;
 pub mod codec;
 pub mod error_queue;
@@ -37,6 +40,7 @@ pub mod scpi;
 pub mod server;
 pub mod telemetry;
 
+pub use accept::{Acceptor, PortHealth, PortLog};
 pub use client::{ClientError, ScpiClient};
 pub use codec::ScpiLineCodec;
 pub use error_queue::{
@@ -48,8 +52,11 @@ pub use scpi::{
     parse, parse_number, parse_program_message, CommonCommand, Header, HeaderMatch, HeaderPattern,
     HeaderTable, Parameter, PatternError, ProgramUnit, ScpiError,
 };
-pub use server::{listen_tcp, serve_connection, ClientId, DeviceHandle, DeviceRequest, ServeError};
+pub use server::{
+    listen_tcp, serve_accepted, serve_connection, ClientId, ConnectionWatch, DeviceHandle,
+    DeviceRequest, ServeError, DEVICE_CLEAR,
+};
 pub use telemetry::{
     listen_telemetry_tcp, lost_notice, parse_lost_notice, parse_sample_line, serve_telemetry,
-    TelemetryFormat, TelemetryParseError,
+    serve_viewers, TelemetryFormat, TelemetryParseError,
 };

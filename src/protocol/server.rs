@@ -17,6 +17,9 @@
 //!   in arrival order, each tagged with its client; each reply travels back on the oneshot of
 //!   its own request, to the client that asked. A line is never split or merged with
 //!   another client's.
+//! - **Device clear and hang-up.** While a line is with the device the connection reads
+//!   ahead, so that a `*DCL` line or the end of the stream reaches a device that holds one of
+//!   its lines (`*OPC?`) at once: the device lets the line go ([`serve_connection`]).
 //! - **Endings.** A connection ends cleanly (`Ok`) at end of stream (a trailing line without
 //!   LF is dropped, see [`codec`](super::codec)); with [`ServeError::DeviceGone`] when the
 //!   device loop has stopped (its receiver dropped, or a request's reply sender dropped
@@ -25,7 +28,10 @@
 //! Works over anything `AsyncRead + AsyncWrite + Unpin + Send`: a `tokio::io::duplex`
 //! stream, the emulated serial link of [`link`](super::link), a TCP socket.
 
+use std::collections::VecDeque;
 use std::fmt;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
 
 use futures_util::{SinkExt, StreamExt};
 use tokio::io::{AsyncRead, AsyncWrite};
@@ -33,6 +39,7 @@ use tokio::net::TcpListener;
 use tokio::sync::{mpsc, oneshot};
 use tokio_util::codec::Framed;
 
+use super::accept::{stderr_log, Acceptor, Closing};
 use super::codec::ScpiLineCodec;
 use super::framer::FrameError;
 
@@ -43,6 +50,27 @@ pub struct ClientId(pub u64);
 impl fmt::Display for ClientId {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "client {}", self.0)
+    }
+}
+
+/// What a connection tells the device about itself while one of its lines is with it: that
+/// the client has gone (end of stream) or asked for a device clear (`*DCL`). The device
+/// checks it for a line it holds (`*OPC?`, `*WAI`) and lets the line go, answering nothing.
+#[derive(Debug, Default)]
+pub struct ConnectionWatch {
+    gone: AtomicBool,
+    clears: AtomicU64,
+}
+
+impl ConnectionWatch {
+    /// Whether the client's stream has ended.
+    pub fn gone(&self) -> bool {
+        self.gone.load(Ordering::Acquire)
+    }
+
+    /// Device clears asked for so far.
+    pub fn clears(&self) -> u64 {
+        self.clears.load(Ordering::Acquire)
     }
 }
 
@@ -58,11 +86,32 @@ pub struct DeviceRequest {
     /// `None` writes nothing. Dropping it unanswered ends the connection with
     /// [`ServeError::DeviceGone`].
     pub reply: oneshot::Sender<Option<String>>,
+    /// The connection's state: a device that holds the line should let it go (answer
+    /// `None`) once [`ConnectionWatch::gone`], or once [`ConnectionWatch::clears`] passes
+    /// [`DeviceRequest::clears`].
+    pub watch: Arc<ConnectionWatch>,
+    /// [`ConnectionWatch::clears`] when the line was sent.
+    pub clears: u64,
+}
+
+impl DeviceRequest {
+    /// Whether the client has gone or cleared the device since the line was sent: a line
+    /// held for it should be let go.
+    pub fn released(&self) -> bool {
+        self.watch.gone() || self.watch.clears() > self.clears
+    }
 }
 
 /// Where a server sends lines: the device loop on the other end answers each request (None =
 /// no reply, as for any non-query).
 pub type DeviceHandle = mpsc::Sender<DeviceRequest>;
+
+/// The line that asks for a device clear, taken by the connection itself, at once, even
+/// while one of its lines waits (see [`serve_connection`]).
+pub const DEVICE_CLEAR: &str = "*DCL";
+
+/// Lines read ahead while one waits; past this, the client's bytes wait in the transport.
+const READ_AHEAD: usize = 64;
 
 /// Why a connection ended other than by a clean end of stream.
 #[derive(Debug, thiserror::Error)]
@@ -79,10 +128,28 @@ pub enum ServeError {
     Io(#[from] std::io::Error),
 }
 
+fn is_device_clear(item: &Result<String, FrameError>) -> bool {
+    matches!(item, Ok(line) if line.trim().eq_ignore_ascii_case(DEVICE_CLEAR))
+}
+
 /// Serves one connection until end of stream: each line goes to `device` as a
 /// [`DeviceRequest`] tagged `client`, and its reply (if any) is written back with LF before
-/// the next line is read. A reply holding an LF would be taken for several lines: it is
+/// the next line is sent. A reply holding an LF would be taken for several lines: it is
 /// refused and ends the connection with [`ServeError::Io`] (`InvalidInput`).
+///
+/// While a line is with the device, the connection reads on (up to 64 lines ahead, in
+/// order) so that it sees two things at once:
+///
+/// - **Device clear.** A line `*DCL` (granlab's in-band stand-in for IEEE 488.1's Device
+///   Clear, which a raw socket has no channel for) is taken by the connection as it
+///   arrives: the lines read ahead are discarded, and a line the device holds for this
+///   client (`*OPC?`, `*WAI`) is let go unanswered, the rest of it not executed. The
+///   instrument's operations go on (`ABORt` stops them). `*DCL` never reaches the device
+///   and gets no reply.
+/// - **End of stream.** The client is taken to have gone: a line the device holds for it
+///   is let go, so a client that hangs up in `*OPC?` holds nothing. Lines it sent before
+///   the end and that are not held are still served, in order (a client may write its
+///   lines, shut its side and read the replies).
 ///
 /// ```
 /// use granlab::protocol::{serve_connection, ClientId, DeviceRequest};
@@ -116,22 +183,66 @@ where
     T: AsyncRead + AsyncWrite + Unpin + Send,
 {
     let mut framed = Framed::new(io, ScpiLineCodec::new());
-    while let Some(item) = framed.next().await {
-        let line = item?;
-        let (reply, answer) = oneshot::channel();
+    let watch = Arc::new(ConnectionWatch::default());
+    // Marks the client gone however this ends, so nothing stays held for it.
+    struct Gone(Arc<ConnectionWatch>);
+    impl Drop for Gone {
+        fn drop(&mut self) {
+            self.0.gone.store(true, Ordering::Release);
+        }
+    }
+    let _gone = Gone(watch.clone());
+    let mut ahead: VecDeque<Result<String, FrameError>> = VecDeque::new();
+    let mut ended = false;
+    loop {
+        let line = match ahead.pop_front() {
+            Some(line) => line,
+            None if ended => break,
+            None => match framed.next().await {
+                Some(item) => item?,
+                None => break,
+            },
+        };
+        if is_device_clear(&line) {
+            watch.clears.fetch_add(1, Ordering::AcqRel);
+            continue;
+        }
+        let (reply, mut answer) = oneshot::channel();
         device
             .send(DeviceRequest {
                 client,
                 line,
                 reply,
+                watch: watch.clone(),
+                clears: watch.clears(),
             })
             .await
             .map_err(|_| ServeError::DeviceGone { client })?;
-        let answer = answer
-            .await
-            .map_err(|_| ServeError::DeviceGone { client })?;
+        let answer = loop {
+            tokio::select! {
+                biased;
+                answer = &mut answer => {
+                    break answer.map_err(|_| ServeError::DeviceGone { client })?;
+                }
+                item = framed.next(), if !ended && ahead.len() < READ_AHEAD => match item {
+                    Some(item) => {
+                        let item = item?;
+                        if is_device_clear(&item) {
+                            ahead.clear();
+                            watch.clears.fetch_add(1, Ordering::AcqRel);
+                        } else {
+                            ahead.push_back(item);
+                        }
+                    }
+                    None => {
+                        ended = true;
+                        watch.gone.store(true, Ordering::Release);
+                    }
+                },
+            }
+        };
         if let Some(text) = answer {
-            // `send` flushes, so the reply is on the wire before the next line is read.
+            // `send` flushes, so the reply is on the wire before the next line is sent.
             framed.send(text).await?;
         }
     }
@@ -140,21 +251,32 @@ where
 
 /// Accepts TCP connections forever, serving each on its own task with a fresh [`ClientId`]
 /// (1, 2, 3, ... in accept order) and `TCP_NODELAY` set (replies are short lines; Nagle's
-/// delay would only slow query round trips).
+/// delay would only slow query round trips). An accept that fails (out of file
+/// descriptors) is reported to stderr and retried ([`Acceptor`]): the port never closes
+/// by itself. Same as [`serve_accepted`] with an acceptor named after the address.
 ///
-/// Logs nothing: a connection's outcome is dropped with its task (a failure to set
-/// `TCP_NODELAY` is ignored too; the connection still works). Returns only an error of
-/// `accept`. Must run inside a tokio runtime (it calls `tokio::spawn`); connection tasks
-/// outlive an aborted listener until their client hangs up or the device goes.
+/// Must run inside a tokio runtime (it calls `tokio::spawn`); connection tasks outlive an
+/// aborted listener until their client hangs up or the device goes.
 pub async fn listen_tcp(listener: TcpListener, device: DeviceHandle) -> std::io::Result<()> {
+    let name = match listener.local_addr() {
+        Ok(addr) => format!("command port {addr}"),
+        Err(_) => "command port".to_string(),
+    };
+    serve_accepted(Acceptor::new(listener, name, stderr_log()), device).await
+}
+
+/// Serves every connection `acceptor` takes (see [`listen_tcp`]); never returns.
+pub async fn serve_accepted(mut acceptor: Acceptor, device: DeviceHandle) -> ! {
     let mut next_id = 1u64;
+    let health = acceptor.health();
     loop {
-        let (stream, _peer) = listener.accept().await?;
-        let _ = stream.set_nodelay(true);
+        let stream = acceptor.accept().await;
         let client = ClientId(next_id);
         next_id = next_id.wrapping_add(1);
         let device = device.clone();
+        let closing = Closing(health.clone());
         tokio::spawn(async move {
+            let _closing = closing;
             let _ = serve_connection(stream, client, device).await;
         });
     }

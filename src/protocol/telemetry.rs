@@ -60,6 +60,8 @@ use tokio::sync::broadcast::{
     error::{RecvError, TryRecvError},
 };
 
+use super::accept::{stderr_log, Acceptor, Closing};
+
 /// The documented line format: a header line `# <twin> telemetry: seq,time[s],name[unit],...`
 /// once per connection, then one line per sample: `<seq>,<time>,<v1>,<v2>,...` with time in
 /// seconds of simulation time (9 decimals) and values with `{:e}`-free plain formatting via
@@ -350,28 +352,47 @@ fn is_hang_up(error: &io::Error) -> bool {
 /// The listener keeps only a weak handle on `tx`, so it does not keep the channel open: when
 /// every other `Sender` is dropped the open streams end, and the listener returns `Ok` at the
 /// next accept (pass a clone and keep the twin's sender elsewhere; passing the only sender
-/// makes it return at once). Otherwise it returns only an error of `accept`. Must run inside a
-/// tokio runtime (it calls `tokio::spawn`).
+/// makes it return at once). An accept that fails (out of file descriptors) is reported to
+/// stderr and retried ([`Acceptor`]): the port never closes by itself while the twin
+/// publishes. Same as [`serve_viewers`] with an acceptor named after the address. Must run
+/// inside a tokio runtime (it calls `tokio::spawn`).
 pub async fn listen_telemetry_tcp(
     listener: TcpListener,
     header: String,
     tx: broadcast::Sender<Arc<str>>,
 ) -> io::Result<()> {
+    let name = match listener.local_addr() {
+        Ok(addr) => format!("telemetry port {addr}"),
+        Err(_) => "telemetry port".to_string(),
+    };
+    serve_viewers(Acceptor::new(listener, name, stderr_log()), header, tx).await;
+    Ok(())
+}
+
+/// Serves every viewer `acceptor` takes (see [`listen_telemetry_tcp`]) until the twin stops
+/// publishing.
+pub async fn serve_viewers(
+    mut acceptor: Acceptor,
+    header: String,
+    tx: broadcast::Sender<Arc<str>>,
+) {
     let weak = tx.downgrade();
     drop(tx);
+    let health = acceptor.health();
     loop {
         if weak.strong_count() == 0 {
-            return Ok(());
+            return;
         }
-        let (stream, _peer) = listener.accept().await?;
+        let stream = acceptor.accept().await;
         let Some(tx) = weak.upgrade() else {
-            return Ok(());
+            return;
         };
         let rx = tx.subscribe();
         drop(tx);
-        let _ = stream.set_nodelay(true);
         let header = header.clone();
+        let closing = Closing(health.clone());
         tokio::spawn(async move {
+            let _closing = closing;
             let _ = serve_telemetry(stream, header, rx).await;
         });
     }

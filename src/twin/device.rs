@@ -31,10 +31,15 @@
 //! value out of range, `-224` a keyword not in the list, `-363` an over-long line. Each entry
 //! carries a detail after `;` that says what was wrong and what is allowed.
 //!
-//! `*OPC?` and `*WAI` hold the rest of their line, and later lines, until the twin is no
-//! longer busy; the bench calls [`Device::resume`] at each control tick.
+//! `*OPC?` and `*WAI` hold the rest of their line, and later lines of the same client, until
+//! the twin is no longer busy; the bench calls [`Device::resume_for`] at each control tick.
+//! Each client is held on its own (IEEE 488.2: the wait is the sender's): while one waits,
+//! the others' lines are taken as usual, and one of them may end the operation waited for
+//! (`TEST:STOP`, `ABORt`). [`Device::release`] lets a held line go (a device clear, a
+//! client that hung up). The error queue and the status registers are the instrument's,
+//! shared by all its clients, as on the real thing.
 
-use std::collections::VecDeque;
+use std::collections::{BTreeMap, VecDeque};
 
 use crate::math::Real;
 use crate::protocol::{
@@ -137,12 +142,21 @@ struct Held {
     trailing: Option<ErrorEntry>,
 }
 
+/// Who sent a line: each client's `*OPC?` or `*WAI` holds that client's line alone (the
+/// lab numbers its connections from 1).
+pub type Client = u64;
+
+/// The client of [`Device::handle_line`] and [`Device::resume`]: the front panel (a
+/// procedure, a test).
+pub const PANEL: Client = 0;
+
 /// The front panel of one twin. See the module docs.
 pub struct Device {
     twin: Box<dyn Twin>,
     errors: ErrorQueue,
     status: StatusRegisters,
-    held: Option<Held>,
+    /// The rest of each client's line that waits for an operation.
+    held: BTreeMap<Client, Held>,
     opc_armed: bool,
     system: [HeaderPattern; 3],
 }
@@ -155,7 +169,7 @@ impl Device {
             twin,
             errors: ErrorQueue::new(),
             status: StatusRegisters::power_on(),
-            held: None,
+            held: BTreeMap::new(),
             opc_armed: false,
             system: [
                 pattern("SYSTem:ERRor[:NEXT]"),
@@ -175,9 +189,15 @@ impl Device {
         self.twin.as_mut()
     }
 
-    /// Whether a line is waiting for a pending operation (new lines must wait too).
+    /// Whether a line of any client is waiting for a pending operation.
     pub fn is_held(&self) -> bool {
-        self.held.is_some()
+        !self.held.is_empty()
+    }
+
+    /// Whether a line of `client` is waiting for a pending operation (its next lines must
+    /// wait too).
+    pub fn is_held_by(&self, client: Client) -> bool {
+        self.held.contains_key(&client)
     }
 
     /// Queues an error, setting its ESR bit.
@@ -190,10 +210,23 @@ impl Device {
         self.errors.len()
     }
 
-    /// Handles one line (or the framing error that replaced it) at `now` [s]. Must not be
-    /// called while [`Device::is_held`].
+    /// Handles one line of the front panel ([`PANEL`]); see [`Device::handle_line_from`].
     pub fn handle_line(&mut self, line: Result<&str, &FrameError>, now: Real) -> Response {
-        debug_assert!(self.held.is_none(), "a held device takes no new lines");
+        self.handle_line_from(PANEL, line, now)
+    }
+
+    /// Handles one line of `client` (or the framing error that replaced it) at `now` [s].
+    /// Must not be called while [`Device::is_held_by`] that client.
+    pub fn handle_line_from(
+        &mut self,
+        client: Client,
+        line: Result<&str, &FrameError>,
+        now: Real,
+    ) -> Response {
+        debug_assert!(
+            !self.held.contains_key(&client),
+            "a held client sends no new lines"
+        );
         let line = match line {
             Ok(line) => line,
             Err(e) => {
@@ -202,39 +235,59 @@ impl Device {
             }
         };
         let (units, error) = parse_program_message(line);
-        self.held = Some(Held {
-            units: units.into(),
-            replies: Vec::new(),
-            trailing: error.map(|e| e.to_entry()),
-        });
-        self.run(now)
+        self.held.insert(
+            client,
+            Held {
+                units: units.into(),
+                replies: Vec::new(),
+                trailing: error.map(|e| e.to_entry()),
+            },
+        );
+        self.run(client, now)
     }
 
-    /// At a control tick: continues a held line if the operation it waits for is done.
-    /// `Some(reply)` when the line finished (the reply line, if any); `None` while still
-    /// held or when nothing was held.
-    pub fn resume(&mut self, now: Real) -> Option<Option<String>> {
+    /// At a control tick: `*OPC` (the command) sets the ESR's OPC bit once no operation is
+    /// pending.
+    pub fn poll(&mut self) {
         if self.opc_armed && !self.twin.busy() {
             self.opc_armed = false;
             self.status.set_operation_complete();
         }
-        if self.held.is_none() || self.twin.busy() {
+    }
+
+    /// [`Device::resume_for`] the front panel.
+    pub fn resume(&mut self, now: Real) -> Option<Option<String>> {
+        self.resume_for(PANEL, now)
+    }
+
+    /// At a control tick: continues `client`'s held line if the operation it waits for is
+    /// done. `Some(reply)` when the line finished (the reply line, if any); `None` while
+    /// still held or when nothing was held.
+    pub fn resume_for(&mut self, client: Client, now: Real) -> Option<Option<String>> {
+        self.poll();
+        if !self.held.contains_key(&client) || self.twin.busy() {
             return None;
         }
-        match self.run(now) {
+        match self.run(client, now) {
             Response::Done(reply) => Some(reply),
             Response::Held => None,
         }
     }
 
-    /// Runs the held units until one has to wait or all are done.
-    fn run(&mut self, now: Real) -> Response {
+    /// Lets `client`'s held line go (a device clear, or the client hung up): the rest of it
+    /// is not executed, its replies are dropped. Returns whether a line was held.
+    pub fn release(&mut self, client: Client) -> bool {
+        self.held.remove(&client).is_some()
+    }
+
+    /// Runs `client`'s held units until one has to wait or all are done.
+    fn run(&mut self, client: Client, now: Real) -> Response {
         loop {
-            let Some(held) = self.held.as_mut() else {
+            let Some(held) = self.held.get_mut(&client) else {
                 return Response::Done(None);
             };
             let Some(unit) = held.units.pop_front() else {
-                let held = self.held.take().expect("held");
+                let held = self.held.remove(&client).expect("held");
                 if let Some(e) = held.trailing {
                     self.report(e);
                 }
@@ -242,12 +295,17 @@ impl Device {
                 return Response::Done(reply);
             };
             match self.unit(&unit, now) {
-                Step::Reply(r) => self.held.as_mut().expect("held").replies.push(r),
+                Step::Reply(r) => self.held.get_mut(&client).expect("held").replies.push(r),
                 Step::Nothing => {}
                 Step::Error(e) => self.report(e),
                 Step::Wait(unit) => {
-                    // Put the waiting unit back; resume() retries it when the twin is idle.
-                    self.held.as_mut().expect("held").units.push_front(unit);
+                    // Put the waiting unit back; resume_for() retries it when the twin is
+                    // idle.
+                    self.held
+                        .get_mut(&client)
+                        .expect("held")
+                        .units
+                        .push_front(unit);
                     return Response::Held;
                 }
             }
@@ -844,6 +902,51 @@ params = [{ name = "mode", kind = "keyword", choices = ["COMPression", "BENDing"
         assert!((t - 2.0).abs() < 1.5e-3, "finished at {t}");
         assert_eq!(reply.unwrap().as_deref(), Some("1;COMPRESSION"));
         assert!(!d.is_held());
+    }
+
+    #[test]
+    fn a_held_client_does_not_hold_the_others() {
+        let mut d = device();
+        let mut world = World::new(Default::default());
+        say(&mut d, "CROS:SPE 60"); // 1 mm/s
+        assert_eq!(
+            d.handle_line_from(1, Ok("CROS:MOVE 1;*OPC?;:MODE?"), 0.0),
+            Response::Held
+        );
+        assert!(d.is_held_by(1) && !d.is_held_by(2));
+        // Client 2 is answered at once, and may wait on its own.
+        assert_eq!(
+            d.handle_line_from(2, Ok("*IDN?"), 0.0),
+            Response::Done(Some("granlab,DEMO,7,1.0".into()))
+        );
+        assert_eq!(d.handle_line_from(2, Ok("*OPC?"), 0.0), Response::Held);
+        // A device clear of client 2 lets its wait go; client 1 still waits.
+        assert!(d.release(2));
+        assert!(!d.release(2));
+        assert!(d.is_held_by(1) && !d.is_held_by(2));
+        let mut t = 0.0;
+        let mut reply = None;
+        while reply.is_none() {
+            t += 1e-3;
+            d.twin_mut().tick(&mut world, t);
+            assert_eq!(d.resume_for(2, t), None, "nothing held for client 2");
+            reply = d.resume_for(1, t);
+        }
+        assert!((t - 1.0).abs() < 1.5e-3, "finished at {t}");
+        assert_eq!(reply.unwrap().as_deref(), Some("1;COMPRESSION"));
+        assert!(!d.is_held());
+    }
+
+    #[test]
+    fn a_released_line_runs_no_further() {
+        let mut d = device();
+        say(&mut d, "CROS:SPE 60");
+        assert_eq!(
+            d.handle_line_from(3, Ok("CROS:MOVE 1;*WAI;MODE BEND"), 0.0),
+            Response::Held
+        );
+        assert!(d.release(3));
+        assert_eq!(say(&mut d, "MODE?").as_deref(), Some("COMPRESSION"));
     }
 
     #[test]

@@ -15,7 +15,9 @@
 //!   walls follow a law finer than the control tick (the crosshead, the shaker table's sine);
 //! - [`Twin::take_errors`] after each tick: errors the twin raised on its own go to its
 //!   error queue;
-//! - [`Twin::sample`] at the twin's acquisition rate, for its telemetry.
+//! - [`Twin::sample`] at the twin's acquisition rate, for its telemetry;
+//! - [`Twin::interlock`] in the live lab, when a step blew up: the world is rolled back to
+//!   the tick's start and every twin stops what it drives.
 //!
 //! What each twin is (identity, commands with units and ranges, telemetry channels, limits)
 //! is data: its definition file under `instruments/` ([`definition`]).
@@ -87,6 +89,15 @@ pub trait Twin: Send {
     fn take_errors(&mut self) -> Vec<ErrorEntry> {
         Vec::new()
     }
+
+    /// An interlock: the DEM's blow-up guard tripped (`cause` says what it found) and the
+    /// bench rolled `world` back to the start of the control tick at `now` [s], as if the
+    /// tick had not happened. The twin stops every motion and operation it drives, as a
+    /// real instrument's interlock does (the crosshead holds, the table stops, the hopper
+    /// closes and the halves stop), takes back from `world` where its walls stand, queues
+    /// an error (through [`Twin::take_errors`]) and reports an event. Settings are kept.
+    /// The default (a twin that drives nothing) does nothing.
+    fn interlock(&mut self, _world: &World, _now: Real, _cause: &str) {}
 
     /// Current acquisition rate [Hz].
     fn sample_rate(&self) -> Real;

@@ -19,9 +19,13 @@ pub const COMMON: &[(&str, &str)] = &[
     ("*OPC", "sets ESR bit 0 once no operation is pending"),
     (
         "*OPC?",
-        "`1` once no operation is pending (waits in simulation time)",
+        "`1` once no operation is pending (waits in simulation time; holds only the client that asked)",
     ),
-    ("*WAI", "later commands wait until no operation is pending"),
+    ("*WAI", "this client's later commands wait until no operation is pending"),
+    (
+        "*DCL",
+        "device clear for this connection (granlab's in-band stand-in for IEEE 488.1 DCL): taken at once, even while the client's `*OPC?` or `*WAI` waits, which is let go unanswered, with the lines read after it; the instrument's operations go on; no reply",
+    ),
     (
         "*ESR?",
         "standard event status register (decimal), then clears it",
@@ -161,6 +165,20 @@ pub fn document(defs: &[&InstrumentDefinition]) -> String {
     for (form, what) in COMMON {
         let _ = writeln!(s, "| `{form}` | {what} |");
     }
+    s.push_str(
+        "\nSeveral clients may talk to one twin at once. They share its state, its error \
+         queue and its status registers, as on a real instrument; each client's `*OPC?` or \
+         `*WAI` holds only that client's lines, and another client may end the operation \
+         waited for (`TEST:STOP`, `ABORt`). A client that hangs up holds nothing.\n\n\
+         **Interlock.** A command that drives the simulation where it cannot follow (the \
+         DEM's overlap or energy guard trips: the crosshead driven into a bed at full speed \
+         with no end criterion) does not end the lab: the simulation is rolled back to the \
+         start of that control tick and every twin stops what it drives (the crosshead \
+         holds, the table stops, the hopper closes), queues `-200,\"Execution \
+         error;INTERLOCK: ...\"` with the guard's finding, and reports an event; the \
+         Instron's `TEST:REASon?` and the shaker's `ABORt:REASon?` say `INTERLOCK`, the \
+         clamshell's `POUR:STATe?` `ABORTED`. Commands are taken as before.\n",
+    );
     for d in defs {
         s.push('\n');
         s.push_str(&markdown(d));

@@ -93,6 +93,8 @@ pub enum PourState {
     Settled,
     /// The last pour was still moving at the rig's settle time (an error was queued).
     Unsettled,
+    /// The lab's interlock stopped the last pour (the simulation's blow-up guard tripped).
+    Aborted,
 }
 
 impl PourState {
@@ -104,6 +106,7 @@ impl PourState {
             PourState::Settling => "SETTLING",
             PourState::Settled => "SETTLED",
             PourState::Unsettled => "UNSETTLED",
+            PourState::Aborted => "ABORTED",
         }
     }
 }
@@ -715,6 +718,38 @@ impl Twin for Clamshell {
 
     fn take_errors(&mut self) -> Vec<ErrorEntry> {
         std::mem::take(&mut self.errors)
+    }
+
+    fn interlock(&mut self, world: &World, now: Real, cause: &str) {
+        let mut stopped = Vec::new();
+        if let Some(m) = self.moving.take() {
+            self.opening = m.at(now).0;
+            self.halves_dirty = true;
+            self.mould = if self.opening > 0.0 {
+                MouldState::Open
+            } else {
+                MouldState::Closed
+            };
+            stopped.push(format!("the halves stop ({})", self.mould.keyword()));
+        }
+        if self.pour_busy() {
+            match self.streaming.take() {
+                Some(s) => stopped.push(format!("the stream stops after {} particles", s.placed)),
+                None => stopped.push("the pour stops".to_string()),
+            }
+            self.order = None;
+            self.settling = None;
+            self.pour = PourState::Aborted;
+        }
+        self.bodies = world.bodies.len();
+        self.fill = self.fill_height(world);
+        self.lost = self.lost_count(world);
+        let detail = format!("INTERLOCK: the simulation {cause}");
+        if !stopped.is_empty() {
+            self.event(now, format!("{detail}; {}", stopped.join("; ")));
+        }
+        self.errors
+            .push(ErrorEntry::with_detail(ErrorCode::ExecutionError, detail));
     }
 
     fn sample_rate(&self) -> Real {

@@ -362,6 +362,30 @@ impl Twin for Instron {
         std::mem::take(&mut self.errors)
     }
 
+    fn interlock(&mut self, world: &World, now: Real, cause: &str) {
+        // The crosshead stands where the rolled-back world has the fixtures.
+        if let Some(offsets) = self.offsets {
+            if let Some(w) = world.walls.walls.get(self.rig.platen.0 as usize) {
+                self.position = w.origin.z - offsets[0];
+            }
+        }
+        self.read(world);
+        if self.motion != Motion::Idle {
+            self.finish(
+                StopReason::Interlock,
+                now,
+                format!("the simulation {cause}"),
+            );
+        } else {
+            self.errors.push(ErrorEntry::with_detail(
+                crate::protocol::ErrorCode::ExecutionError,
+                format!("INTERLOCK: the simulation {cause}"),
+            ));
+        }
+        self.rebase();
+        self.active_dirty = true;
+    }
+
     fn sample_rate(&self) -> Real {
         self.method.rate
     }

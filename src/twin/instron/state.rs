@@ -75,6 +75,9 @@ pub enum StopReason {
     Target,
     /// A return arrived.
     Return,
+    /// The lab's interlock: the DEM's blow-up guard tripped (a command drove the
+    /// crosshead where the simulation cannot follow).
+    Interlock,
 }
 
 impl StopReason {
@@ -94,6 +97,7 @@ impl StopReason {
             StopReason::Stop => "STOP",
             StopReason::Target => "TARGET",
             StopReason::Return => "RETURN",
+            StopReason::Interlock => "INTERLOCK",
         }
     }
 
@@ -105,6 +109,7 @@ impl StopReason {
                 | StopReason::LimitExtension
                 | StopReason::LimitTravel
                 | StopReason::Overload
+                | StopReason::Interlock
         )
     }
 }

@@ -73,6 +73,8 @@ pub enum StopReason {
     Contact,
     /// The schedule held its maximum level for one interval.
     Maximum,
+    /// The lab's interlock: the DEM's blow-up guard tripped.
+    Interlock,
 }
 
 impl StopReason {
@@ -87,6 +89,7 @@ impl StopReason {
             StopReason::Tolerance => "TOLERANCE",
             StopReason::Contact => "CONTACT",
             StopReason::Maximum => "MAXIMUM",
+            StopReason::Interlock => "INTERLOCK",
         }
     }
 }
@@ -397,6 +400,42 @@ impl Twin for Shaker {
 
     fn take_errors(&mut self) -> Vec<ErrorEntry> {
         std::mem::take(&mut self.errors)
+    }
+
+    fn interlock(&mut self, world: &World, now: Real, cause: &str) {
+        let axis = self.rig.axis;
+        let moving = self.run.as_ref().is_some_and(|r| !r.at_rest);
+        if let Some(run) = self.run.as_mut() {
+            // The amplifier is cut: the table stops where the rolled-back world has it
+            // (its rest position is taken there, so it does not jump), and is given back.
+            if let Some(walls) = run.walls.as_mut() {
+                for tw in walls.iter_mut() {
+                    if let Some(w) = world.walls.walls.get(tw.id.0 as usize) {
+                        tw.rest = w.origin.dot(&axis);
+                    }
+                }
+            }
+            run.ramping = false;
+            run.schedule = None;
+            run.target = 0.0;
+            run.running_since = None;
+            run.lost_since = None;
+            run.at_rest = true;
+        }
+        let detail = format!("INTERLOCK: the simulation {cause}");
+        if moving {
+            self.state = if self.state.is_testing() || self.state == ShakerState::Stopping {
+                ShakerState::Aborted
+            } else {
+                self.state
+            };
+            self.reason = StopReason::Interlock;
+            self.measured_level = 0.0;
+            self.drive = 0.0;
+            self.event(now, format!("ABORTED {detail}; table stopped"));
+        }
+        self.errors
+            .push(ErrorEntry::with_detail(ErrorCode::ExecutionError, detail));
     }
 
     fn sample_rate(&self) -> Real {
