@@ -83,7 +83,7 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
             crate::scene::bench::add_templates(&mut w, scene);
             match snapshot::restore(&mut w, &bytes) {
                 Ok(()) => {
-                    println!("settled bed read from {}", path.display());
+                    crate::outln!("settled bed read from {}", path.display());
                     world = Some(w);
                 }
                 Err(e) => eprintln!("granlab: ignoring cached bed {}: {e}", path.display()),
@@ -93,7 +93,7 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
     let mut world = match world {
         Some(w) => w,
         None => {
-            println!(
+            crate::outln!(
                 "preparing {} (seed {}): pour and settle, not timed",
                 scene.name(),
                 args.seed
@@ -101,7 +101,7 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
             let t0 = Instant::now();
             let w = prepare(scene, args.seed, &mut pipeline)
                 .map_err(|e| Failure::Run(format!("bench: preparing {}: {e}", scene.name())))?;
-            println!(
+            crate::outln!(
                 "prepared in {:.1} s wall, {:.3} s simulated, {} steps",
                 t0.elapsed().as_secs_f64(),
                 w.time,
@@ -127,7 +127,7 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
         let text = lammps::data_file(&world, scene.name(), 1e-3);
         std::fs::write(path, text)
             .map_err(|e| Failure::Io(format!("bench: writing {}: {e}", path.display())))?;
-        println!("LAMMPS data file written to {}", path.display());
+        crate::outln!("LAMMPS data file written to {}", path.display());
     }
     let n = world.spheres.len();
     let (rebuilds0, renewals0) = (pipeline.stats.rebuilds, pipeline.stats.near_renewals);
@@ -143,7 +143,7 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
         .zip(cpu_times())
         .and_then(|(a, b)| CpuShares::between(&a, &b));
     let rate = (n as f64 * args.steps as f64) / wall;
-    println!(
+    crate::outln!(
         "threads={} dt={:.3e} rebuilds={} near_renewals={} kinetic_energy={:.4e}",
         pipeline.threads(),
         world.dt(),
@@ -155,7 +155,7 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
         let p = pipeline.stats.phases;
         let per = |d: std::time::Duration| d.as_secs_f64() * 1e9 / (n as f64 * args.steps as f64);
         let timed = p.kick_drift + p.rebuild + p.contacts + p.bodies;
-        println!(
+        crate::outln!(
             "ns_per_sphere_step: kick_drift={:.1} rebuild={:.1} contacts={:.1} bodies={:.1} other={:.1}",
             per(p.kick_drift),
             per(p.rebuild),
@@ -167,18 +167,18 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
     if let Some(c) = cpu {
         // On a shared host (a VM) the same binary can run twice as slow from one minute to
         // the next: this says how busy the machine was while the bench ran.
-        println!(
+        crate::outln!(
             "cpu_during_run: user={:.0}% system={:.0}% idle={:.0}% steal={:.0}% (all CPUs, /proc/stat)",
             c.user, c.system, c.idle, c.steal
         );
     }
-    println!(
+    crate::outln!(
         "contacts={} contacts_per_sphere={:.4} wall_contacts={}",
         world.contacts.touching,
         world.contacts.touching as f64 / n.max(1) as f64,
         world.contacts.wall_touching
     );
-    println!(
+    crate::outln!(
         "scene={} spheres={} steps={} wall_s={:.3} sphere_steps_per_s={:.4e} state_hash={:016x}",
         scene.name(),
         n,

@@ -28,15 +28,15 @@ pub fn run(args: &InfoArgs) -> Result<(), Failure> {
         RecordError::Io { .. } => Failure::Io(e.to_string()),
         other => Failure::Input(other.to_string()),
     })?;
-    println!("file:     {}", info.path.display());
-    println!("size:     {} bytes, {} chunks", info.bytes, info.chunks);
-    println!(
+    crate::outln!("file:     {}", info.path.display());
+    crate::outln!("size:     {} bytes, {} chunks", info.bytes, info.chunks);
+    crate::outln!(
         "time:     {} s to {} s of simulation time ({:.6} s)",
         seconds(info.start_ns),
         seconds(info.end_ns),
         info.duration
     );
-    println!(
+    crate::outln!(
         "messages: {}{}",
         info.messages,
         if info.finished {
@@ -45,12 +45,16 @@ pub fn run(args: &InfoArgs) -> Result<(), Failure> {
             " (no recording_end record: the run did not finish normally)"
         }
     );
-    println!(
+    crate::outln!(
         "\n{:<28} {:<34} {:>9} {:>14} {:>14}",
-        "topic", "schema", "messages", "first [s]", "last [s]"
+        "topic",
+        "schema",
+        "messages",
+        "first [s]",
+        "last [s]"
     );
     for c in &info.channels {
-        println!(
+        crate::outln!(
             "{:<28} {:<34} {:>9} {:>14} {:>14}",
             c.topic,
             c.schema,
@@ -60,16 +64,16 @@ pub fn run(args: &InfoArgs) -> Result<(), Failure> {
         );
     }
     if !info.metadata.is_empty() {
-        println!("\nmetadata:");
+        crate::outln!("\nmetadata:");
         for (name, map) in &info.metadata {
             let fields: Vec<String> = map.iter().map(|(k, v)| format!("{k}={v}")).collect();
-            println!("  {name}: {}", fields.join(" "));
+            crate::outln!("  {name}: {}", fields.join(" "));
         }
     }
     if !info.attachments.is_empty() {
-        println!("\nattachments:");
+        crate::outln!("\nattachments:");
         for a in &info.attachments {
-            println!("  {} ({}, {} bytes)", a.name, a.media_type, a.size);
+            crate::outln!("  {} ({}, {} bytes)", a.name, a.media_type, a.size);
         }
     }
     Ok(())

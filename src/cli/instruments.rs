@@ -24,6 +24,6 @@ pub fn run(args: &InstrumentsArgs) -> Result<(), Failure> {
         InstrumentFiles::read(&args.instruments).map_err(|e| Failure::Input(e.to_string()))?;
     let defs = definitions(&files).map_err(|e| Failure::Input(e.to_string()))?;
     let refs: Vec<_> = defs.iter().collect();
-    print!("{}", reference::document(&refs));
+    crate::out!("{}", reference::document(&refs));
     Ok(())
 }

@@ -2,7 +2,10 @@
 //!
 //! Exit codes (mapped here, in one place): 0 success; 1 the run failed (a blow-up, a
 //! settling that did not settle, a recording that fails validation); 2 bad input
-//! (arguments, scene file, a recording that is not whole); 3 I/O error.
+//! (arguments, scene file, a recording that is not whole); 3 I/O error; 4 the specimen
+//! failed; 5 a blow-up guard stopped the run; 130 a second SIGINT, SIGTERM or SIGHUP
+//! (the first finishes the recording, see [`stop_on_ctrl_c`]); 141 standard output was
+//! closed under the command ([`out`]).
 
 use std::process::ExitCode;
 
@@ -11,6 +14,7 @@ use clap::{Parser, Subcommand};
 pub mod bench;
 pub mod info;
 pub mod instruments;
+pub mod out;
 pub mod recover;
 pub mod replay;
 pub mod report;
@@ -92,8 +96,45 @@ impl Failure {
     }
 }
 
-/// A flag set by the first Ctrl-C (a run then stops and finishes its recording); a second
-/// Ctrl-C exits at once with code 130.
+/// Waits for the first signal that asks the process to end: SIGINT (Ctrl-C), SIGTERM (what
+/// `kill`, `timeout`, `systemd`, `docker stop` and Slurm send) or SIGHUP (the terminal went
+/// away). Returns its name. A signal that cannot be watched (no handler could be installed)
+/// is left out; with none at all, this never returns.
+pub(crate) async fn end_signal() -> &'static str {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{signal, SignalKind};
+        let watch = |kind| signal(kind).ok();
+        let (mut int, mut term, mut hup) = (
+            watch(SignalKind::interrupt()),
+            watch(SignalKind::terminate()),
+            watch(SignalKind::hangup()),
+        );
+        async fn next(s: &mut Option<tokio::signal::unix::Signal>) {
+            match s {
+                Some(s) => {
+                    s.recv().await;
+                }
+                None => std::future::pending::<()>().await,
+            }
+        }
+        tokio::select! {
+            () = next(&mut int) => "SIGINT",
+            () = next(&mut term) => "SIGTERM",
+            () = next(&mut hup) => "SIGHUP",
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        match tokio::signal::ctrl_c().await {
+            Ok(()) => "Ctrl-C",
+            Err(_) => std::future::pending().await,
+        }
+    }
+}
+
+/// A flag set by the first SIGINT, SIGTERM or SIGHUP ([`end_signal`]): a run then stops and
+/// finishes its recording. A second one exits at once with code 130.
 pub(crate) fn stop_on_ctrl_c() -> std::sync::Arc<std::sync::atomic::AtomicBool> {
     use std::sync::atomic::{AtomicBool, Ordering};
     let stop = std::sync::Arc::new(AtomicBool::new(false));
@@ -106,13 +147,12 @@ pub(crate) fn stop_on_ctrl_c() -> std::sync::Arc<std::sync::atomic::AtomicBool> 
             return;
         };
         rt.block_on(async {
-            if tokio::signal::ctrl_c().await.is_ok() {
-                flag.store(true, Ordering::Relaxed);
-            }
-            if tokio::signal::ctrl_c().await.is_ok() {
-                eprintln!("granlab: interrupted again; exiting without finishing");
-                std::process::exit(130);
-            }
+            let first = end_signal().await;
+            eprintln!("granlab: {first}: stopping and finishing the recording");
+            flag.store(true, Ordering::Relaxed);
+            let again = end_signal().await;
+            eprintln!("granlab: {again} again; exiting without finishing");
+            std::process::exit(130);
         });
     });
     stop
@@ -135,6 +175,7 @@ pub fn main() -> ExitCode {
         Command::Report(args) => report::run(&args),
     };
     match result {
+        Ok(()) if out::closed() => ExitCode::from(out::CLOSED_EXIT),
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("granlab: {e}");

@@ -25,7 +25,7 @@ pub fn run(args: &RecoverArgs) -> Result<(), Failure> {
         RecordError::Io { .. } => Failure::Io(e.to_string()),
         other => Failure::Input(other.to_string()),
     })?;
-    println!("{report}");
+    crate::outln!("{report}");
     if report.lossless() {
         Ok(())
     } else {

@@ -10,7 +10,7 @@
 //! Prints one line per instrument of the recording, `<twin> replaying on <addr> (telemetry
 //! on <addr>)` (stdout; instron, shaker, clamshell first, then any other instrument of the
 //! recording on free ports), then replays until the recording's end, or over and over with
-//! `--loop` until Ctrl-C. The ports are those of `granlab serve`; a port of 0 picks a free
+//! `--loop` until Ctrl-C (or SIGTERM, SIGHUP). The ports are those of `granlab serve`; a port of 0 picks a free
 //! one. `--rate 10` replays ten times faster, `--start 12` from 12 s of simulation time on,
 //! `--topics /instron/telemetry,/shaker/reply` only those topics. What the ports answer is
 //! described in [`crate::lab::replay`].
@@ -114,9 +114,11 @@ pub fn run(args: &ReplayArgs) -> Result<(), Failure> {
                 .listen(name, args.ports.command(*port), args.ports.telemetry(*port))
                 .await
                 .map_err(failure)?;
-            println!(
+            crate::outln!(
                 "{} replaying on {} (telemetry on {})",
-                e.name, e.command, e.telemetry
+                e.name,
+                e.command,
+                e.telemetry
             );
         }
         {
@@ -136,10 +138,10 @@ pub fn run(args: &ReplayArgs) -> Result<(), Failure> {
                     s.time, s.samples, s.lines
                 );
             }
-            // A failed signal registration disables this branch; it does not stop the replay.
-            Ok(()) = tokio::signal::ctrl_c() => {
+            // A signal that cannot be watched disables its branch; it does not stop the replay.
+            signal = super::end_signal() => {
                 let now = clock.at(tokio::time::Instant::now());
-                eprintln!("stopped at t = {:.3} s of the recording", ns_to_seconds(now));
+                eprintln!("{signal}: stopped at t = {:.3} s of the recording", ns_to_seconds(now));
             }
         }
         Ok::<(), Failure>(())

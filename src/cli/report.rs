@@ -41,7 +41,7 @@ pub fn run(args: &ReportArgs) -> Result<(), Failure> {
     for n in &summary.notes {
         eprintln!("note: {n}");
     }
-    println!(
+    crate::outln!(
         "report on {} run{}: {} files in {}; open {}",
         summary.runs,
         if summary.runs == 1 { "" } else { "s" },

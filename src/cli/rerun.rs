@@ -71,10 +71,10 @@ pub fn run(args: &RerunArgs) -> Result<(), Failure> {
     let mut differ = 0;
     for d in &diffs {
         match &d.first_difference {
-            None => println!("same    {:<28} {} messages", d.topic, d.counts.0),
+            None => crate::outln!("same    {:<28} {} messages", d.topic, d.counts.0),
             Some((k, t, what)) => {
                 differ += 1;
-                println!(
+                crate::outln!(
                     "DIFFERS {:<28} {} against {} messages; first at message {k} (t = {t:.6} s): {what}",
                     d.topic, d.counts.0, d.counts.1
                 );
@@ -82,9 +82,9 @@ pub fn run(args: &RerunArgs) -> Result<(), Failure> {
         }
     }
     if let Some(e) = &outcome.error {
-        println!("the rerun ended with: {e}");
+        crate::outln!("the rerun ended with: {e}");
     }
-    println!(
+    crate::outln!(
         "rerun={} topics={} differing={differ} result={}",
         output.display(),
         diffs.len(),

@@ -44,6 +44,13 @@ pub struct RunArgs {
     /// Lists the shipped procedures and the parameters of this one, and exits.
     #[arg(long)]
     pub list: bool,
+    /// The most script operations the procedure may take (a runaway `loop {}` ends with an
+    /// error at its line).
+    #[arg(long, value_name = "N", default_value_t = runner::MAX_OPERATIONS)]
+    pub max_operations: u64,
+    /// The most wall-clock time a run may take (e.g. "2 h", "90 s"; "0 s": no limit).
+    #[arg(long, value_name = "TIME", default_value = "24 h")]
+    pub max_wall: String,
 }
 
 /// `YYYYmmdd-HHMMSS` of the current UTC time.
@@ -71,14 +78,14 @@ fn utc_stamp() -> String {
 }
 
 fn list(p: &Procedure, specs: &[params::ParamSpec]) {
-    println!("shipped procedures:");
+    crate::outln!("shipped procedures:");
     for (name, file, _) in runner::BUILTIN {
-        println!("  {name:<12} {file}");
+        crate::outln!("  {name:<12} {file}");
     }
-    println!();
-    println!("parameters of {} ({}):", p.name, p.file);
+    crate::outln!();
+    crate::outln!("parameters of {} ({}):", p.name, p.file);
     for s in specs {
-        println!(
+        crate::outln!(
             "  {:<12} default {:<8} {}{}",
             s.name,
             s.default.to_string(),
@@ -140,6 +147,16 @@ pub fn run(args: &RunArgs) -> Result<(), Failure> {
     if trials < 1 {
         return Err(Failure::Input(format!("trials = {trials}: at least 1")));
     }
+    let max_wall = crate::units::parse(&args.max_wall, crate::units::Dimension::Time)
+        .ok()
+        .filter(|t| t.is_finite() && *t >= 0.0)
+        .ok_or_else(|| {
+            Failure::Input(format!(
+                "--max-wall {}: expected a time of at least 0, such as \"2 h\" or \"90 s\"",
+                args.max_wall
+            ))
+        })?;
+    let max_wall = (max_wall > 0.0).then(|| std::time::Duration::from_secs_f64(max_wall));
     let stop = super::stop_on_ctrl_c();
     let mut failed = None;
     for k in 0..trials {
@@ -163,6 +180,8 @@ pub fn run(args: &RunArgs) -> Result<(), Failure> {
         options.echo = !args.quiet;
         options.instruments = instruments.clone();
         options.stop = stop.clone();
+        options.max_operations = args.max_operations;
+        options.max_wall = max_wall;
         if trials > 1 && !args.quiet {
             eprintln!("trial {} of {trials}", k + 1);
         }
@@ -184,7 +203,7 @@ pub fn run(args: &RunArgs) -> Result<(), Failure> {
             (None, Some(reason)) => ("specimen-failed", Some(reason.clone())),
             (None, None) => ("ok", None),
         };
-        println!(
+        crate::outln!(
             "procedure={} recording={} sim_s={:.4} wall_s={:.1} rtf={:.4} steps={} rested={} messages={} result={result}{}",
             p.name,
             path.display(),

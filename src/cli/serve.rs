@@ -1,4 +1,4 @@
-//! `granlab serve`: the three twins on TCP until Ctrl-C.
+//! `granlab serve`: the three twins on TCP until Ctrl-C (SIGINT), SIGTERM or SIGHUP.
 //!
 //! ```text
 //! granlab serve [--host 127.0.0.1] [--instron-port 5025] [--shaker-port 5026]
@@ -15,7 +15,7 @@
 //! schema (its `twin = ...` key says which twin). While simulation time falls behind the wall
 //! clock the real-time factor is reported on stderr. With `--record`, everything the twins
 //! exchange and stream is written to one MCAP file (see [`crate::record`]), finished on
-//! Ctrl-C.
+//! Ctrl-C, SIGTERM or SIGHUP.
 
 use std::net::{IpAddr, SocketAddr};
 use std::path::PathBuf;
@@ -148,6 +148,7 @@ pub fn run(args: &ServeArgs) -> Result<(), Failure> {
             report_every: Duration::from_secs(5),
             stop_after,
             record: args.record.clone().map(RecordOptions::new),
+            ..LabOptions::default()
         },
     )
     .map_err(|e| Failure::Io(e.to_string()))?;
@@ -159,7 +160,7 @@ pub fn run(args: &ServeArgs) -> Result<(), Failure> {
         endpoints.push(endpoint);
     }
     for e in &endpoints {
-        println!("{} listening on {}", e.name, e.command);
+        crate::outln!("{} listening on {}", e.name, e.command);
     }
     for e in &endpoints {
         eprintln!("{} telemetry on {}", e.name, e.telemetry);
@@ -169,19 +170,24 @@ pub fn run(args: &ServeArgs) -> Result<(), Failure> {
         let _ = std::io::stdout().flush();
     }
     let stop = lab.stop_flag();
-    // Ctrl-C sets the flag; the bench stops at its next tick.
+    // SIGINT, SIGTERM or SIGHUP sets the flag; the bench stops at its next tick and
+    // finishes the recording.
     lab.runtime().spawn(async move {
-        if tokio::signal::ctrl_c().await.is_ok() {
-            stop.store(true, Ordering::Relaxed);
-        }
+        let signal = super::end_signal().await;
+        eprintln!("granlab serve: {signal}: stopping");
+        stop.store(true, Ordering::Relaxed);
     });
+    let ports = lab.health();
     let (_, summary) = lab.wait().map_err(|e| match e {
         ServeError::BlowUp(b) => Failure::Run(b.to_string()),
         other => Failure::Io(other.to_string()),
     })?;
     eprintln!(
-        "stopped at t = {:.3} s simulated after {:.1} s; {} lines answered",
-        summary.time, summary.wall, summary.lines
+        "stopped at t = {:.3} s simulated after {:.1} s; {} lines answered; {} interlocks",
+        summary.time, summary.wall, summary.lines, summary.interlocks
     );
+    for (name, health) in ports {
+        eprintln!("{name}: {health}");
+    }
     Ok(())
 }

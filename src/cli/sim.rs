@@ -71,15 +71,15 @@ impl Sink for Progress {
                 count,
                 shape,
             } => {
-                println!("t = {t:.4} s: pour[{index}] placed {count} '{shape}' particles")
+                crate::outln!("t = {t:.4} s: pour[{index}] placed {count} '{shape}' particles")
             }
             Event::Settled { index, time } => {
-                println!("t = {t:.4} s: pour[{index}] settled after {time:.4} s")
+                crate::outln!("t = {t:.4} s: pour[{index}] settled after {time:.4} s")
             }
             Event::MainPhase { duration, .. } => {
-                println!("t = {t:.4} s: main phase, {duration} s")
+                crate::outln!("t = {t:.4} s: main phase, {duration} s")
             }
-            Event::Wall { name, what } => println!("t = {t:.4} s: wall '{name}' {what}"),
+            Event::Wall { name, what } => crate::outln!("t = {t:.4} s: wall '{name}' {what}"),
         }
     }
 
@@ -87,7 +87,7 @@ impl Sink for Progress {
         if self.last.elapsed() >= PROGRESS_EVERY {
             self.last = Instant::now();
             let n = world.bodies.len().max(1) as f64;
-            println!(
+            crate::outln!(
                 "  t = {:.4} s, step {}, kinetic energy {:.3e} J per body, {} contacts ({:.0} s wall)",
                 world.time,
                 world.step,
@@ -133,7 +133,7 @@ pub fn run(args: &SimArgs) -> Result<(), Failure> {
         .unwrap_or_else(|| default_out_dir(args.scene.as_deref()));
     let out = CsvOutputs::create(&dir, &scene)
         .map_err(|e| Failure::Io(format!("sim: creating outputs in {}: {e}", dir.display())))?;
-    println!(
+    crate::outln!(
         "scene {}{}",
         scene.file,
         scene
@@ -142,7 +142,7 @@ pub fn run(args: &SimArgs) -> Result<(), Failure> {
             .map(|t| format!(": {t}"))
             .unwrap_or_default()
     );
-    println!(
+    crate::outln!(
         "{} bodies placed, {} to pour; dt = {:.3e} s ({:.3} Rayleigh times); main phase {} s; {} threads",
         scene.world.bodies.len(),
         scene.pours.iter().map(|p| p.params.count).sum::<usize>(),
@@ -183,7 +183,7 @@ pub fn run(args: &SimArgs) -> Result<(), Failure> {
             )))
         }
     };
-    println!(
+    crate::outln!(
         "steps={} simulated_s={:.6} main_phase_from_s={:.6} wall_s={:.2} sphere_steps_per_s={:.3e}",
         summary.steps,
         summary.time,
@@ -191,7 +191,7 @@ pub fn run(args: &SimArgs) -> Result<(), Failure> {
         wall,
         summary.sphere_steps as f64 / wall.max(1e-9)
     );
-    println!(
+    crate::outln!(
         "bodies={} spheres={} contacts={} wall_contacts={} rebuilds={} samples={}",
         summary.bodies,
         summary.spheres,
@@ -200,6 +200,6 @@ pub fn run(args: &SimArgs) -> Result<(), Failure> {
         summary.rebuilds,
         summary.samples
     );
-    println!("outputs: {}", files.join(" "));
+    crate::outln!("outputs: {}", files.join(" "));
     Ok(())
 }

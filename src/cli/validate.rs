@@ -33,9 +33,9 @@ pub fn run(args: &ValidateArgs) -> Result<(), Failure> {
     if args.json {
         let text = serde_json::to_string_pretty(&report)
             .map_err(|e| Failure::Io(format!("{}: {e}", args.file.display())))?;
-        println!("{text}");
+        crate::outln!("{text}");
     } else {
-        println!("{report}");
+        crate::outln!("{report}");
     }
     let failed = report.count(validate::Status::Fail);
     if failed == 0 {

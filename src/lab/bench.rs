@@ -5,8 +5,10 @@
 //!
 //! 1. each instrument's [`Device`] takes the lines that arrived since the last tick, oldest
 //!    first, and answers them at time `t` (a command takes effect at the next control tick,
-//!    never in the middle of one); a line held by `*OPC?` or `*WAI` is retried first, and
-//!    while it is held later lines wait behind it;
+//!    never in the middle of one); lines held by `*OPC?` or `*WAI` are retried first (a
+//!    held line whose client hung up or sent a device clear is let go), and while a
+//!    client's line is held, that client's later lines wait behind it; other clients' lines
+//!    are taken as usual (IEEE 488.2: the wait is the sender's);
 //! 2. each twin's [`Twin::tick`](crate::twin::Twin::tick) applies its state to the world and
 //!    runs its control logic (limits, end criteria, schedules);
 //! 3. the DEM steps to the next tick; before each step every twin's
@@ -22,15 +24,25 @@
 //! step, so a sample's timestamp is its true simulation time and differs from the ideal grid
 //! by less than half a DEM step.
 //!
+//! **Interlock.** [`Bench::run_tick_interlocked`] (the live lab's tick) keeps the world as
+//! it was at the tick's start; when a step blows up (a client drove the crosshead into the
+//! bed at full speed), the world is put back and every twin's
+//! [`Twin::interlock`](crate::twin::Twin::interlock) stops its motion and queues an error,
+//! as a real instrument's interlock would. A procedure's [`Bench::run_tick`] ends with the
+//! blow-up instead (`result=guard`).
+//!
 //! The bench is synchronous and owns no clock but the simulation's: the server paces it to
 //! the wall clock ([`crate::lab::server`]); tests and procedures just call
 //! [`Bench::run_tick`] or [`Bench::run_until`].
 
 use std::collections::VecDeque;
 
+use std::sync::Arc;
+
 use crate::dem::{BlowUp, Pipeline, RestParams, RestWatch, World};
 use crate::math::Real;
-use crate::protocol::FrameError;
+use crate::protocol::{ConnectionWatch, FrameError};
+use crate::twin::device::{Client, PANEL};
 use crate::twin::{Device, Response, Twin, TwinEvent};
 
 /// Index of an instrument on the bench.
@@ -109,10 +121,26 @@ pub struct NoObserver;
 impl BenchObserver for NoObserver {}
 
 struct Pending {
+    /// Who sent it ([`PANEL`] for the bench's own queries and [`Bench::submit`]).
+    client: Client,
     request: RequestId,
     line: Result<String, FrameError>,
     received: Option<Real>,
+    /// The sender's connection and its device-clear count when it sent the line: a held
+    /// line is let go once the connection is gone or cleared since.
+    watch: Option<(Arc<ConnectionWatch>, u64)>,
 }
+
+impl Pending {
+    fn released(&self) -> bool {
+        self.watch
+            .as_ref()
+            .is_some_and(|(w, clears)| w.gone() || w.clears() > *clears)
+    }
+}
+
+/// A sample taken during a tick: (instrument, seq, time [s], values).
+type Sample = (usize, u64, Real, Vec<Real>);
 
 struct Sampler {
     rate: Real,
@@ -131,7 +159,8 @@ struct Instrument {
     name: String,
     device: Device,
     inbox: VecDeque<Pending>,
-    held: Option<Pending>,
+    /// The lines held by `*OPC?` or `*WAI`, at most one per client, oldest first.
+    held: Vec<Pending>,
     sampler: Sampler,
 }
 
@@ -177,7 +206,7 @@ impl Bench {
             name: name.to_string(),
             device: Device::new(twin),
             inbox: VecDeque::new(),
-            held: None,
+            held: Vec::new(),
             sampler: Sampler {
                 rate,
                 anchor: now,
@@ -271,18 +300,36 @@ impl Bench {
         self.world.time
     }
 
-    /// Queues a line (or the framing error that replaced it) for `instrument`; it is taken
-    /// up at the next control tick.
+    /// Queues a line (or the framing error that replaced it) for `instrument` from the
+    /// front panel ([`PANEL`]); it is taken up at the next control tick.
     pub fn submit(
         &mut self,
         instrument: InstrumentId,
         request: RequestId,
         line: Result<String, FrameError>,
     ) {
+        self.submit_from(instrument, PANEL, request, line, None);
+    }
+
+    /// Queues a line of `client` for `instrument`; it is taken up at the next control tick,
+    /// after the client's earlier lines. `watch`: the client's connection and its
+    /// device-clear count when the line was sent ([`DeviceRequest`](crate::protocol::DeviceRequest)):
+    /// if the line is held by `*OPC?` or `*WAI`, it is let go, unanswered, once the
+    /// connection is gone or cleared again.
+    pub fn submit_from(
+        &mut self,
+        instrument: InstrumentId,
+        client: Client,
+        request: RequestId,
+        line: Result<String, FrameError>,
+        watch: Option<(Arc<ConnectionWatch>, u64)>,
+    ) {
         self.instruments[instrument.0].inbox.push_back(Pending {
+            client,
             request,
             line,
             received: None,
+            watch,
         });
     }
 
@@ -290,7 +337,7 @@ impl Bench {
     pub fn has_pending(&self) -> bool {
         self.instruments
             .iter()
-            .any(|i| i.held.is_some() || !i.inbox.is_empty())
+            .any(|i| !i.held.is_empty() || !i.inbox.is_empty())
     }
 
     /// One control tick (see the module docs): returns the requests answered at its start.
@@ -298,34 +345,122 @@ impl Bench {
         &mut self,
         observer: &mut dyn BenchObserver,
     ) -> Result<Vec<Completion>, BlowUp> {
-        let now = self.world.time;
         let mut done = Vec::new();
-        for (k, inst) in self.instruments.iter_mut().enumerate() {
-            let id = InstrumentId(k);
-            if inst.held.is_some() {
-                match inst.device.resume(now) {
-                    Some(reply) => {
-                        let held = inst.held.take().expect("held");
-                        finish(id, held, reply, now, observer, &mut done);
-                    }
-                    None => continue,
-                }
-            }
-            while let Some(mut pending) = inst.inbox.pop_front() {
-                pending.received = Some(now);
-                let response = match &pending.line {
-                    Ok(line) => inst.device.handle_line(Ok(line), now),
-                    Err(e) => inst.device.handle_line(Err(e), now),
-                };
-                match response {
-                    Response::Done(reply) => finish(id, pending, reply, now, observer, &mut done),
-                    Response::Held => {
-                        inst.held = Some(pending);
-                        break;
-                    }
-                }
+        self.take_lines(observer, &mut done);
+        self.tick_twins(observer);
+        let mut samples = Vec::new();
+        let stepped = self.step_tick(&mut samples);
+        if stepped.is_err() {
+            // What was sampled up to the blow-up is kept.
+            for (k, seq, t, values) in &samples {
+                observer.sample(InstrumentId(*k), *seq, *t, values);
             }
         }
+        stepped?;
+        self.publish(samples, observer);
+        Ok(done)
+    }
+
+    /// One control tick that a blow-up cannot end (the live lab's): the world is kept as
+    /// it was at the tick's start, and when a step of the tick blows up, it is put back,
+    /// the tick's samples are dropped (the sample grid rewound), and every twin's
+    /// [`Twin::interlock`](crate::twin::Twin::interlock) stops what it drives, queues an
+    /// error and reports an event. The lines taken at the tick's start stay answered.
+    /// Returns the completions and the blow-up, if there was one.
+    pub fn run_tick_interlocked(
+        &mut self,
+        observer: &mut dyn BenchObserver,
+    ) -> (Vec<Completion>, Option<BlowUp>) {
+        let mut done = Vec::new();
+        let checkpoint = self.world.clone();
+        let grids: Vec<(u64, u64)> = self
+            .instruments
+            .iter()
+            .map(|i| (i.sampler.index, i.sampler.seq))
+            .collect();
+        let now = self.world.time;
+        self.take_lines(observer, &mut done);
+        self.tick_twins(observer);
+        let mut samples = Vec::new();
+        match self.step_tick(&mut samples) {
+            Ok(()) => {
+                self.publish(samples, observer);
+                (done, None)
+            }
+            Err(blowup) => {
+                self.world = checkpoint;
+                // Caches and forces are taken anew from the state put back.
+                self.world.contacts.invalidate();
+                self.world.touch();
+                self.rest.wake_in(&mut self.world);
+                let cause = format!("stopped at {blowup}; rolled back to t = {now:.6} s");
+                for (inst, (index, seq)) in self.instruments.iter_mut().zip(grids) {
+                    inst.sampler.index = index;
+                    inst.sampler.seq = seq;
+                    // Its events come with its next tick.
+                    inst.device.twin_mut().interlock(&self.world, now, &cause);
+                    for error in inst.device.twin_mut().take_errors() {
+                        inst.device.report(error);
+                    }
+                }
+                self.ticks += 1;
+                (done, Some(blowup))
+            }
+        }
+    }
+
+    /// The tick's first phase: each instrument takes its lines at the tick's time.
+    fn take_lines(&mut self, observer: &mut dyn BenchObserver, done: &mut Vec<Completion>) {
+        let now = self.world.time;
+        for (k, inst) in self.instruments.iter_mut().enumerate() {
+            let id = InstrumentId(k);
+            inst.device.poll();
+            // Held lines first, oldest first: let go those whose client left or cleared,
+            // go on with those whose operation is done.
+            let mut i = 0;
+            while i < inst.held.len() {
+                let client = inst.held[i].client;
+                if inst.held[i].released() {
+                    inst.device.release(client);
+                    let held = inst.held.remove(i);
+                    finish(id, held, None, now, observer, done);
+                    continue;
+                }
+                match inst.device.resume_for(client, now) {
+                    Some(reply) => {
+                        let held = inst.held.remove(i);
+                        finish(id, held, reply, now, observer, done);
+                    }
+                    None => i += 1,
+                }
+            }
+            // New lines in arrival order; a client's line waits behind its held one.
+            let mut later = VecDeque::new();
+            while let Some(mut pending) = inst.inbox.pop_front() {
+                let client = pending.client;
+                if inst.device.is_held_by(client)
+                    || later.iter().any(|p: &Pending| p.client == client)
+                {
+                    later.push_back(pending);
+                    continue;
+                }
+                pending.received = Some(now);
+                let response = match &pending.line {
+                    Ok(line) => inst.device.handle_line_from(client, Ok(line), now),
+                    Err(e) => inst.device.handle_line_from(client, Err(e), now),
+                };
+                match response {
+                    Response::Done(reply) => finish(id, pending, reply, now, observer, done),
+                    Response::Held => inst.held.push(pending),
+                }
+            }
+            inst.inbox = later;
+        }
+    }
+
+    /// The tick's second phase: each twin's tick, its errors and its sample rate.
+    fn tick_twins(&mut self, observer: &mut dyn BenchObserver) {
+        let now = self.world.time;
         for (k, inst) in self.instruments.iter_mut().enumerate() {
             for event in inst.device.twin_mut().tick(&mut self.world, now) {
                 observer.event(InstrumentId(k), &event);
@@ -342,6 +477,10 @@ impl Bench {
                 inst.sampler.index = 1;
             }
         }
+    }
+
+    /// The tick's steps; the samples taken go to `samples`, (instrument, seq, time, values).
+    fn step_tick(&mut self, samples: &mut Vec<Sample>) -> Result<(), BlowUp> {
         let dt = self.world.dt();
         let steps = self.steps_per_tick;
         let (world, instruments, pipeline, rest, stepped) = (
@@ -353,8 +492,7 @@ impl Bench {
         );
         // The tick's steps run inside the DEM's thread pool (one hand-off per tick, not per
         // step); the samples are handed to the observer afterwards, in order.
-        let mut samples: Vec<(usize, u64, Real, Vec<Real>)> = Vec::new();
-        let stepped = pipeline.install_with(|pipeline| -> Result<(), BlowUp> {
+        pipeline.install_with(|pipeline| -> Result<(), BlowUp> {
             for _ in 0..steps {
                 let t_end = world.time + dt;
                 for inst in instruments.iter_mut() {
@@ -384,20 +522,22 @@ impl Bench {
                 }
             }
             Ok(())
-        });
+        })
+    }
+
+    /// The tick's end: its samples to the observer, in order, and the errors raised during
+    /// the steps (a limit that stopped the crosshead mid-tick) queued, so a query at the
+    /// next tick reads them.
+    fn publish(&mut self, samples: Vec<Sample>, observer: &mut dyn BenchObserver) {
         for (k, seq, t, values) in &samples {
             observer.sample(InstrumentId(*k), *seq, *t, values);
         }
-        stepped?;
-        // Errors raised during the steps (a limit that stopped the crosshead mid-tick) are
-        // queued now, so a query at the next tick reads them.
         for inst in self.instruments.iter_mut() {
             for error in inst.device.twin_mut().take_errors() {
                 inst.device.report(error);
             }
         }
         self.ticks += 1;
-        Ok(done)
     }
 
     /// Runs ticks until the simulation time reaches `t` [s]; returns every completion.

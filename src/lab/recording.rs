@@ -1,12 +1,17 @@
 //! Recording a bench: the [`BenchObserver`] that writes every command, reply, telemetry
 //! sample, event and rate change to a [`Recorder`] (one MCAP file, see [`crate::record`]),
-//! and the run's description (version, rig, instrument definitions) as its metadata and
-//! attachments.
+//! the run's description (version, rig, instrument definitions) as its metadata and
+//! attachments, and the DEM's statistics and snapshots as they are recorded
+//! (`/dem/stats`, `/dem/particles`, `/dem/bodies`, `/dem/walls`, `/dem/contacts`).
 
 use std::collections::BTreeMap;
 
+use crate::dem::{contact_list, ContactPartner, WallShape, World};
 use crate::math::Real;
-use crate::record::{Attachment, InstrumentInfo, RecordError, RecordOptions, Recorder, RunInfo};
+use crate::record::{
+    Attachment, ContactSnapshot, InstrumentInfo, ParticleSnapshot, RecordError, RecordOptions,
+    Recorder, RunInfo, StatsRecord, TemplateSnapshot, WallSnapshot,
+};
 use crate::twin::TwinEvent;
 
 use super::bench::{Bench, BenchObserver, InstrumentId, RequestId};
@@ -105,5 +110,120 @@ impl BenchObserver for Recorder {
 
     fn rate(&mut self, instrument: InstrumentId, time: Real, rate: Real) {
         Recorder::rate_changed(self, instrument.0, time, rate);
+    }
+}
+
+/// The engine's statistics of `world` as it stands: contacts from the last neighbour
+/// list, the largest overlap by a scan of the listed pairs and the active walls.
+pub fn stats(world: &World) -> StatsRecord {
+    let s = &world.spheres;
+    let mut max_overlap: Real = 0.0;
+    let mut max_fraction: Real = 0.0;
+    let mut note = |overlap: Real, r: Real| {
+        if overlap > max_overlap {
+            max_overlap = overlap;
+        }
+        if r > 0.0 && overlap / r > max_fraction {
+            max_fraction = overlap / r;
+        }
+    };
+    for (i, j, _) in world.contacts.pairs() {
+        let (i, j) = (i as usize, j as usize);
+        let d = (s.position[i] - s.position[j]).norm();
+        note(s.radius[i] + s.radius[j] - d, s.radius[i].min(s.radius[j]));
+    }
+    for wall in world.walls.walls.iter().filter(|w| w.active) {
+        for k in 0..s.len() {
+            // The contact test itself: `gap` is only a conservative bound (a mould half
+            // gives every sphere beyond its seam a negative one).
+            if let Some(touch) = wall.touch(&s.position[k], s.radius[k]) {
+                note(touch.delta, s.radius[k]);
+            }
+        }
+    }
+    StatsRecord {
+        step: world.step,
+        dt: world.dt(),
+        kinetic_energy: world.kinetic_energy(),
+        contacts: world.contacts.touching,
+        wall_contacts: world.contacts.wall_touching,
+        max_overlap,
+        max_overlap_fraction: max_fraction,
+        bodies: world.bodies.len() as u64,
+        spheres: s.len() as u64,
+    }
+}
+
+/// A snapshot of `world`'s particles and walls.
+pub fn snapshot(world: &World) -> ParticleSnapshot {
+    let s = &world.spheres;
+    let b = &world.bodies;
+    let v3 = |v: &crate::math::Vector| [v.x, v.y, v.z];
+    ParticleSnapshot {
+        positions: s.position.iter().map(v3).collect(),
+        radii: s.radius.clone(),
+        body: s.body.clone(),
+        body_positions: b.position.iter().map(v3).collect(),
+        body_orientations: b
+            .orientation
+            .iter()
+            .map(|q| {
+                let q = q.quaternion();
+                [q.i, q.j, q.k, q.w]
+            })
+            .collect(),
+        walls: world
+            .walls
+            .walls
+            .iter()
+            .map(|w| WallSnapshot {
+                name: w.name.clone(),
+                kind: match w.shape {
+                    WallShape::Plane { .. } => "plane",
+                    WallShape::HalfCylinder { .. } => "half-cylinder",
+                    WallShape::Cylinder { .. } => "cylinder",
+                    WallShape::Disk { .. } => "disk",
+                }
+                .to_string(),
+                origin: v3(&w.origin),
+                active: w.active,
+                force: v3(&w.force),
+            })
+            .collect(),
+        body_template: b.template.iter().map(|t| t.0).collect(),
+        templates: world
+            .templates
+            .iter()
+            .map(|t| TemplateSnapshot {
+                name: t.name.clone(),
+                spheres: t
+                    .spheres
+                    .iter()
+                    .map(|s| [s.centre.x, s.centre.y, s.centre.z, s.radius])
+                    .collect(),
+                volume: t.volume,
+                mass: t.mass,
+            })
+            .collect(),
+        contacts: contact_list(world)
+            .iter()
+            .map(|c| {
+                let (other, other_sphere) = match c.partner {
+                    ContactPartner::Sphere { body, sphere } => (body, Some(sphere)),
+                    ContactPartner::Wall { wall } => (wall, None),
+                };
+                ContactSnapshot {
+                    body: c.body,
+                    sphere: c.sphere,
+                    other,
+                    other_sphere,
+                    point: v3(&c.point),
+                    normal: v3(&c.normal),
+                    overlap: c.overlap,
+                    normal_force: c.normal_force,
+                    tangential_force: v3(&c.tangential_force),
+                }
+            })
+            .collect(),
     }
 }

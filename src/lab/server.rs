@@ -37,12 +37,13 @@ use tokio::sync::{broadcast, mpsc, oneshot};
 
 use crate::dem::BlowUp;
 use crate::math::Real;
+use crate::protocol::accept::{Acceptor, PortHealth, PortLog};
 use crate::protocol::link::{serial_link, LinkParams, SerialEnd};
 use crate::protocol::server::{
-    listen_tcp, serve_connection, ClientId, DeviceHandle, DeviceRequest,
+    serve_accepted, serve_connection, ClientId, DeviceHandle, DeviceRequest,
 };
-use crate::protocol::telemetry::{listen_telemetry_tcp, TelemetryFormat};
-use crate::record::{RecordError, RecordOptions, Recorder};
+use crate::protocol::telemetry::{serve_viewers, TelemetryFormat};
+use crate::record::{LogLevel, RecordError, RecordOptions, Recorder};
 
 use super::bench::{Bench, BenchObserver, InstrumentId, RequestId};
 
@@ -68,6 +69,12 @@ pub struct LabOptions {
     pub stop_after: Option<Real>,
     /// Record everything to this MCAP file (default: no recording).
     pub record: Option<RecordOptions>,
+    /// `/dem/stats` rate of a recording [Hz of simulation time] (default: 100, as `granlab
+    /// run`; 0: none).
+    pub stats_rate: Real,
+    /// DEM snapshot rate of a recording [Hz of simulation time] (default: 10, as `granlab
+    /// run`; 0: only the last, at the end).
+    pub snapshot_rate: Real,
 }
 
 impl Default for LabOptions {
@@ -77,6 +84,8 @@ impl Default for LabOptions {
             report_every: Duration::from_secs(5),
             stop_after: None,
             record: None,
+            stats_rate: 100.0,
+            snapshot_rate: 10.0,
         }
     }
 }
@@ -131,6 +140,9 @@ pub struct ServeSummary {
     pub wall: Real,
     /// Lines answered.
     pub lines: u64,
+    /// Ticks whose steps blew up and were rolled back, every motion stopped (see
+    /// [`Bench::run_tick_interlocked`]).
+    pub interlocks: u64,
 }
 
 struct Wire {
@@ -147,7 +159,14 @@ pub struct Lab {
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<Result<(Bench, ServeSummary), ServeError>>>,
     next_client: std::sync::atomic::AtomicU64,
+    /// Messages of the transports for the lab's log (the bench thread records them).
+    log: LabLog,
+    /// Each port's counts, by name.
+    ports: std::sync::Mutex<Vec<(String, Arc<PortHealth>)>>,
 }
+
+/// A message for the lab's log from outside the bench thread: (source, level, text).
+type LabLog = std::sync::mpsc::Sender<(String, LogLevel, String)>;
 
 /// Publishes telemetry lines to each instrument's viewers.
 struct Publisher {
@@ -256,11 +275,12 @@ impl Lab {
             publisher.skip_time.push(skip_time);
         }
         let stop = Arc::new(AtomicBool::new(false));
+        let (log, messages) = std::sync::mpsc::channel();
         let thread = {
             let stop = stop.clone();
             std::thread::Builder::new()
                 .name("granlab-bench".into())
-                .spawn(move || run_bench(bench, receivers, publisher, &options, &stop))
+                .spawn(move || run_bench(bench, receivers, publisher, messages, &options, &stop))
                 .map_err(ServeError::Runtime)?
         };
         Ok(Lab {
@@ -269,6 +289,8 @@ impl Lab {
             stop,
             thread: Some(thread),
             next_client: std::sync::atomic::AtomicU64::new(1),
+            log,
+            ports: std::sync::Mutex::new(Vec::new()),
         })
     }
 
@@ -306,7 +328,9 @@ impl Lab {
         Ok((wire.header.clone(), wire.telemetry.subscribe()))
     }
 
-    /// Opens instrument `name`'s command and telemetry ports (port 0: any free port).
+    /// Opens instrument `name`'s command and telemetry ports (port 0: any free port). A
+    /// port never closes by itself: an accept that fails (out of file descriptors) is
+    /// reported on stderr and in the lab's log, and retried ([`crate::protocol::accept`]).
     pub fn listen(
         &self,
         name: &str,
@@ -330,14 +354,39 @@ impl Lab {
             command: commands.local_addr().unwrap_or(command),
             telemetry: viewers.local_addr().unwrap_or(telemetry),
         };
-        self.runtime()
-            .spawn(listen_tcp(commands, wire.device.clone()));
-        self.runtime().spawn(listen_telemetry_tcp(
+        let sink = self.log.clone();
+        let log: PortLog = Arc::new(move |port: &str, message: &str| {
+            eprintln!("granlab: {port}: {message}");
+            let _ = sink.send((port.to_string(), LogLevel::Warning, message.to_string()));
+        });
+        let commands = Acceptor::new(
+            commands,
+            format!("{name} command port {}", endpoint.command),
+            log.clone(),
+        );
+        let viewers = Acceptor::new(
             viewers,
+            format!("{name} telemetry port {}", endpoint.telemetry),
+            log,
+        );
+        if let Ok(mut ports) = self.ports.lock() {
+            ports.push((format!("{name} command port"), commands.health()));
+            ports.push((format!("{name} telemetry port"), viewers.health()));
+        }
+        let (device, header, telemetry) = (
+            wire.device.clone(),
             wire.header.clone(),
             wire.telemetry.clone(),
-        ));
+        );
+        let runtime = self.runtime();
+        runtime.spawn(async move { serve_accepted(commands, device).await });
+        runtime.spawn(serve_viewers(viewers, header, telemetry));
         Ok(endpoint)
+    }
+
+    /// Each open port's counts: connections open and accepted, failed accepts.
+    pub fn health(&self) -> Vec<(String, Arc<PortHealth>)> {
+        self.ports.lock().map(|p| p.clone()).unwrap_or_default()
     }
 
     /// A flag that stops the bench at its next tick when set (for Ctrl-C handlers).
@@ -377,11 +426,16 @@ impl Drop for Lab {
 
 type Waiting = HashMap<(InstrumentId, RequestId), oneshot::Sender<Option<String>>>;
 
-/// The bench thread: take lines, tick, answer, pace, report.
+/// Consecutive ticks that blew up after which the bench waits between tries (the state put
+/// back blows up again: the clients must change something, e.g. raise the crosshead).
+const STUCK_AFTER: u32 = 3;
+
+/// The bench thread: take lines, tick, answer, pace, report, record.
 fn run_bench(
     mut bench: Bench,
     mut receivers: Vec<(InstrumentId, mpsc::Receiver<DeviceRequest>)>,
     mut publisher: Publisher,
+    messages: std::sync::mpsc::Receiver<(String, LogLevel, String)>,
     options: &LabOptions,
     stop: &AtomicBool,
 ) -> Result<(Bench, ServeSummary), ServeError> {
@@ -397,6 +451,11 @@ fn run_bench(
         Pace::Factor(f) => Some(f),
         Pace::Free => None,
     };
+    let period = |rate: Real| (rate > 0.0).then(|| 1.0 / rate);
+    let (stats_every, snapshot_every) = (period(options.stats_rate), period(options.snapshot_rate));
+    let (mut next_stats, mut next_snapshot) = (t0, t0);
+    let mut interlocks = 0u64;
+    let mut failing = 0u32;
     loop {
         if stop.load(Ordering::Relaxed)
             || options
@@ -405,18 +464,82 @@ fn run_bench(
         {
             break;
         }
+        while let Ok((source, level, message)) = messages.try_recv() {
+            if let Some(r) = publisher.recorder.as_ref() {
+                r.log(bench.time(), level, &source, &message, "", 0);
+            }
+        }
         for (id, rx) in receivers.iter_mut() {
             while let Ok(request) = rx.try_recv() {
                 let r = RequestId(next_request);
                 next_request += 1;
                 waiting.insert((*id, r), request.reply);
-                bench.submit(*id, r, request.line);
+                bench.submit_from(
+                    *id,
+                    request.client.0,
+                    r,
+                    request.line,
+                    Some((request.watch, request.clears)),
+                );
             }
         }
-        for c in bench.run_tick(&mut publisher)? {
+        let now = bench.time();
+        let (done, blowup) = bench.run_tick_interlocked(&mut publisher);
+        for c in done {
             lines += 1;
             if let Some(tx) = waiting.remove(&(c.instrument, c.request)) {
                 let _ = tx.send(c.reply);
+            }
+        }
+        match blowup {
+            None => failing = 0,
+            Some(e) => {
+                interlocks += 1;
+                failing += 1;
+                let message = format!(
+                    "interlock: the simulation stopped at {e}; the world is back at \
+                     t = {now:.6} s and every instrument stopped its motion"
+                );
+                if failing <= STUCK_AFTER {
+                    eprintln!("granlab: {message}");
+                    if let Some(r) = publisher.recorder.as_ref() {
+                        r.log(now, LogLevel::Error, "lab", &message, "", 0);
+                    }
+                }
+                if failing == STUCK_AFTER {
+                    let stuck = format!(
+                        "the state at t = {now:.6} s blows up again with every motion \
+                         stopped; the simulation waits there (commands are still taken: \
+                         move or reset the instrument that caused it)"
+                    );
+                    eprintln!("granlab: {stuck}");
+                    if let Some(r) = publisher.recorder.as_ref() {
+                        r.log(now, LogLevel::Error, "lab", &stuck, "", 0);
+                    }
+                }
+                if failing >= STUCK_AFTER {
+                    std::thread::sleep(Duration::from_millis(50));
+                }
+            }
+        }
+        if let Some(r) = publisher.recorder.as_ref() {
+            let t = bench.time();
+            let half = 0.5 * bench.world.dt();
+            if let Some(every) = stats_every {
+                if t + half >= next_stats {
+                    r.stats(t, &super::recording::stats(&bench.world));
+                    while next_stats <= t + half {
+                        next_stats += every;
+                    }
+                }
+            }
+            if let Some(every) = snapshot_every {
+                if t + half >= next_snapshot {
+                    r.snapshot(t, &super::recording::snapshot(&bench.world));
+                    while next_snapshot <= t + half {
+                        next_snapshot += every;
+                    }
+                }
             }
         }
         let sim = bench.time() - t0;
@@ -446,12 +569,18 @@ fn run_bench(
         }
     }
     if let Some(recorder) = publisher.recorder.take() {
+        while let Ok((source, level, message)) = messages.try_recv() {
+            recorder.log(bench.time(), level, &source, &message, "", 0);
+        }
+        recorder.stats(bench.time(), &super::recording::stats(&bench.world));
+        recorder.snapshot(bench.time(), &super::recording::snapshot(&bench.world));
         recorder.finish()?;
     }
     let summary = ServeSummary {
         time: bench.time(),
         wall: start.elapsed().as_secs_f64(),
         lines,
+        interlocks,
     };
     Ok((bench, summary))
 }

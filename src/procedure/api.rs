@@ -37,6 +37,7 @@ fn halted<T>(session: &mut Session, halt: Halt) -> Res<T> {
     let message = match &halt {
         Halt::BlowUp(e) => format!("the simulation stopped: {e}"),
         Halt::Stopped => "stopped by the user".to_string(),
+        Halt::OutOfTime(why) => why.clone(),
     };
     session.halt = Some(halt);
     Err(Box::new(EvalAltResult::ErrorTerminated(

@@ -373,7 +373,24 @@ pub struct RunOptions {
     pub stop: Arc<AtomicBool>,
     /// Wall-clock flush interval of the recording (default: 1 s).
     pub flush_every: std::time::Duration,
+    /// The most script operations (Rhai's count: each expression, statement and call) the
+    /// procedure may take (default: [`MAX_OPERATIONS`]); past it the run ends with an error
+    /// at the line it reached. Waiting in simulation time costs one call, however long.
+    pub max_operations: u64,
+    /// The most wall-clock time the run may take (default: [`MAX_WALL`]; `None`: no
+    /// limit); past it the run ends with an error at the line it reached, its recording
+    /// finished.
+    pub max_wall: Option<std::time::Duration>,
 }
+
+/// The default budget of script operations: a shipped procedure takes well under a
+/// thousandth of it (the default compression run about 10^5), a `loop {}` reaches it in
+/// tens of seconds.
+pub const MAX_OPERATIONS: u64 = 1_000_000_000;
+
+/// The default wall-time budget: a day (the longest shipped procedure on defaults, bending,
+/// takes about 20 minutes on 2 cores).
+pub const MAX_WALL: std::time::Duration = std::time::Duration::from_secs(24 * 3600);
 
 impl RunOptions {
     /// Defaults, writing to `output`.
@@ -388,6 +405,8 @@ impl RunOptions {
             instruments: InstrumentFiles::default(),
             stop: Arc::new(AtomicBool::new(false)),
             flush_every: std::time::Duration::from_secs(1),
+            max_operations: MAX_OPERATIONS,
+            max_wall: Some(MAX_WALL),
         }
     }
 }
@@ -413,6 +432,9 @@ pub struct RunOutcome {
     pub specimen: Option<String>,
     /// The log: (time [s], level, message).
     pub log: Vec<(Real, LogLevel, String)>,
+    /// Script operations taken (Rhai's count, to within 4096), against
+    /// [`RunOptions::max_operations`].
+    pub operations: u64,
 }
 
 /// The rig a procedure asks for with its `rig` parameter (`full`, the default, or `small`),
@@ -555,10 +577,28 @@ pub fn run(
             pos.line().unwrap_or(0) as u32,
         );
     });
+    if let Some(budget) = options.max_wall {
+        session.borrow_mut().deadline = Some((started + budget, budget));
+    }
+    engine.set_max_operations(options.max_operations);
     let stop = options.stop.clone();
+    let deadline = options.max_wall.map(|budget| (started + budget, budget));
+    let operations = Rc::new(std::cell::Cell::new(0u64));
+    let counted = operations.clone();
     engine.on_progress(move |ops| {
-        (ops % 4096 == 0 && stop.load(Ordering::Relaxed))
-            .then(|| rhai::Dynamic::from("stopped by the user".to_string()))
+        if ops % 4096 != 0 {
+            return None;
+        }
+        counted.set(ops);
+        if stop.load(Ordering::Relaxed) {
+            return Some(rhai::Dynamic::from("stopped by the user".to_string()));
+        }
+        match deadline {
+            Some((end, budget)) if Instant::now() >= end => {
+                Some(rhai::Dynamic::from(super::session::out_of_time(budget)))
+            }
+            _ => None,
+        }
     });
     let result = resolver(&engine, procedure).and_then(|r| {
         engine.set_module_resolver(r);
@@ -572,12 +612,38 @@ pub fn run(
             .run_ast_with_scope(&mut scope, &compiled.ast)
             .map_err(|e| located(&procedure.file, &e))
     });
+    let result = result.map_err(|e| over_budget(e, options.max_operations));
     drop(engine);
     let session = Rc::try_unwrap(session)
         .ok()
         .expect("the engine that held the session is gone")
         .into_inner();
-    finish(session, result.err(), started)
+    let mut outcome = finish(session, result.err(), started)?;
+    outcome.operations = operations.get();
+    Ok(outcome)
+}
+
+/// Says what Rhai's "Too many operations" means here: the procedure's budget.
+fn over_budget(error: ProcedureError, budget: u64) -> ProcedureError {
+    match error {
+        ProcedureError::Script {
+            file,
+            line,
+            column,
+            message,
+            trace,
+        } if message.starts_with("Too many operations") => ProcedureError::Script {
+            file,
+            line,
+            column,
+            message: format!(
+                "the procedure ran past its budget of {budget} script operations \
+                 (granlab run --max-operations): a loop that never ends?"
+            ),
+            trace,
+        },
+        other => other,
+    }
 }
 
 /// Closes the run: the error (if any) on the log, the last statistics and snapshot, the
@@ -591,6 +657,9 @@ fn finish(
         (Some(Halt::BlowUp(e)), _) => Some(ProcedureError::Guard(format!(
             "the simulation stopped: {e}"
         ))),
+        // The script's error is located at the line the run had reached.
+        (Some(Halt::OutOfTime(_)), Some(e)) => Some(e),
+        (Some(Halt::OutOfTime(why)), None) => Some(ProcedureError::Halted(why)),
         (Some(Halt::Stopped), _) => Some(ProcedureError::Halted(format!(
             "stopped by the user at t = {:.4} s",
             session.bench.time()
@@ -646,5 +715,6 @@ fn finish(
         error,
         specimen,
         log,
+        operations: 0,
     })
 }

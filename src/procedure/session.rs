@@ -8,13 +8,10 @@ use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use crate::dem::{contact_list, ContactPartner, WallShape, World};
 use crate::lab::bench::{Bench, BenchObserver, Completion, InstrumentId, RequestId};
+use crate::lab::recording::{snapshot, stats};
 use crate::math::Real;
-use crate::record::{
-    ContactSnapshot, LogLevel, ParticleSnapshot, Recorder, StatsRecord, TemplateSnapshot,
-    WallSnapshot,
-};
+use crate::record::{LogLevel, Recorder, StatsRecord};
 use crate::twin::TwinEvent;
 
 /// The bench's observer during a procedure: forwards everything to the recording and keeps
@@ -67,6 +64,17 @@ pub(crate) enum Halt {
     BlowUp(String),
     /// Ctrl-C (the stop flag).
     Stopped,
+    /// The run went past its wall-time budget ([`crate::procedure::RunOptions::max_wall`]):
+    /// what to say.
+    OutOfTime(String),
+}
+
+/// What a run that went past its wall-time budget `budget` says.
+pub(crate) fn out_of_time(budget: std::time::Duration) -> String {
+    format!(
+        "the procedure ran past its wall-time budget of {:.0} s (granlab run --max-wall)",
+        budget.as_secs_f64()
+    )
 }
 
 /// The progress display: a bar on a terminal, nothing otherwise.
@@ -232,6 +240,8 @@ pub(crate) struct Session {
     rest_snapshot: Option<u64>,
     pub(crate) progress: Progress,
     pub(crate) stop: Arc<AtomicBool>,
+    /// When the run's wall-time budget ends, and how long it was.
+    pub(crate) deadline: Option<(Instant, std::time::Duration)>,
     /// Longest a `send`/`query` may wait for its answer [s of simulation time].
     pub(crate) timeout: Real,
     /// Echo the log on stderr.
@@ -273,6 +283,7 @@ impl Session {
             rest_snapshot: None,
             progress,
             stop,
+            deadline: None,
             timeout: 3600.0,
             echo,
             log: Vec::new(),
@@ -296,6 +307,11 @@ impl Session {
     pub(crate) fn tick(&mut self) -> Result<Vec<Completion>, Halt> {
         if self.stop.load(Ordering::Relaxed) {
             return Err(Halt::Stopped);
+        }
+        if let Some((end, budget)) = self.deadline {
+            if Instant::now() >= end {
+                return Err(Halt::OutOfTime(out_of_time(budget)));
+            }
         }
         let done = self
             .bench
@@ -406,120 +422,5 @@ impl Session {
             return;
         };
         r.snapshot(self.bench.time(), &snapshot(&self.bench.world));
-    }
-}
-
-/// The engine's statistics of `world` as it stands: contacts from the last neighbour
-/// list, the largest overlap by a scan of the listed pairs and the active walls.
-pub(crate) fn stats(world: &World) -> StatsRecord {
-    let s = &world.spheres;
-    let mut max_overlap: Real = 0.0;
-    let mut max_fraction: Real = 0.0;
-    let mut note = |overlap: Real, r: Real| {
-        if overlap > max_overlap {
-            max_overlap = overlap;
-        }
-        if r > 0.0 && overlap / r > max_fraction {
-            max_fraction = overlap / r;
-        }
-    };
-    for (i, j, _) in world.contacts.pairs() {
-        let (i, j) = (i as usize, j as usize);
-        let d = (s.position[i] - s.position[j]).norm();
-        note(s.radius[i] + s.radius[j] - d, s.radius[i].min(s.radius[j]));
-    }
-    for wall in world.walls.walls.iter().filter(|w| w.active) {
-        for k in 0..s.len() {
-            // The contact test itself: `gap` is only a conservative bound (a mould half
-            // gives every sphere beyond its seam a negative one).
-            if let Some(touch) = wall.touch(&s.position[k], s.radius[k]) {
-                note(touch.delta, s.radius[k]);
-            }
-        }
-    }
-    StatsRecord {
-        step: world.step,
-        dt: world.dt(),
-        kinetic_energy: world.kinetic_energy(),
-        contacts: world.contacts.touching,
-        wall_contacts: world.contacts.wall_touching,
-        max_overlap,
-        max_overlap_fraction: max_fraction,
-        bodies: world.bodies.len() as u64,
-        spheres: s.len() as u64,
-    }
-}
-
-/// A snapshot of `world`'s particles and walls.
-pub(crate) fn snapshot(world: &World) -> ParticleSnapshot {
-    let s = &world.spheres;
-    let b = &world.bodies;
-    let v3 = |v: &crate::math::Vector| [v.x, v.y, v.z];
-    ParticleSnapshot {
-        positions: s.position.iter().map(v3).collect(),
-        radii: s.radius.clone(),
-        body: s.body.clone(),
-        body_positions: b.position.iter().map(v3).collect(),
-        body_orientations: b
-            .orientation
-            .iter()
-            .map(|q| {
-                let q = q.quaternion();
-                [q.i, q.j, q.k, q.w]
-            })
-            .collect(),
-        walls: world
-            .walls
-            .walls
-            .iter()
-            .map(|w| WallSnapshot {
-                name: w.name.clone(),
-                kind: match w.shape {
-                    WallShape::Plane { .. } => "plane",
-                    WallShape::HalfCylinder { .. } => "half-cylinder",
-                    WallShape::Cylinder { .. } => "cylinder",
-                    WallShape::Disk { .. } => "disk",
-                }
-                .to_string(),
-                origin: v3(&w.origin),
-                active: w.active,
-                force: v3(&w.force),
-            })
-            .collect(),
-        body_template: b.template.iter().map(|t| t.0).collect(),
-        templates: world
-            .templates
-            .iter()
-            .map(|t| TemplateSnapshot {
-                name: t.name.clone(),
-                spheres: t
-                    .spheres
-                    .iter()
-                    .map(|s| [s.centre.x, s.centre.y, s.centre.z, s.radius])
-                    .collect(),
-                volume: t.volume,
-                mass: t.mass,
-            })
-            .collect(),
-        contacts: contact_list(world)
-            .iter()
-            .map(|c| {
-                let (other, other_sphere) = match c.partner {
-                    ContactPartner::Sphere { body, sphere } => (body, Some(sphere)),
-                    ContactPartner::Wall { wall } => (wall, None),
-                };
-                ContactSnapshot {
-                    body: c.body,
-                    sphere: c.sphere,
-                    other,
-                    other_sphere,
-                    point: v3(&c.point),
-                    normal: v3(&c.normal),
-                    overlap: c.overlap,
-                    normal_force: c.normal_force,
-                    tangential_force: v3(&c.tangential_force),
-                }
-            })
-            .collect(),
     }
 }

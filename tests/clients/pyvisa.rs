@@ -64,6 +64,7 @@ fn pyvisa_drives_the_instron_twin_over_tcp() {
             report_every: Duration::from_secs(3600),
             stop_after: Some(120.0),
             record: Some(RecordOptions::new(&recording)),
+            ..LabOptions::default()
         },
     )
     .unwrap();

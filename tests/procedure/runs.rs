@@ -21,6 +21,13 @@ fn run(name: &str, sets: &[&str], path: &std::path::Path) -> procedure::RunOutco
     options.snapshot_rate = 5.0;
     let outcome = procedure::run(&p, &compiled, &values, &options).unwrap();
     assert!(outcome.error.is_none(), "{name}: {:?}", outcome.error);
+    // The default budget is far beyond what a shipped procedure takes.
+    assert!(
+        outcome.operations < procedure::runner::MAX_OPERATIONS / 1000,
+        "{name}: {} script operations",
+        outcome.operations
+    );
+    eprintln!("{name}: {} script operations", outcome.operations);
     outcome
 }
 

@@ -32,6 +32,7 @@ fn lab() -> Lab {
             report_every: Duration::from_secs(3600),
             stop_after: None,
             record: None,
+            ..LabOptions::default()
         },
     )
     .unwrap()
