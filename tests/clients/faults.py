@@ -300,12 +300,15 @@ def read_default(path):
     check(sum(counts.values()) > 0, "the default reader read messages")
 
 
+# Queries every twin answers, and lines whose replies (if any) the soak does not wait for:
+# settings, queries of another twin's commands and bad lines (errors are queued, never
+# replied), over-long lines, device clears.
+SOAK_QUERIES = ["*IDN?", "*ESR?", "*STB?", "SYST:ERR?", "SYST:ERR:COUN?", "*OPC?",
+                "*OPC?;*IDN?;SYST:ERR?", "DATA:RATE?"]
 SOAK_LINES = [
-    "*IDN?", "*ESR?", "*STB?", "SYST:ERR?", "SYST:ERR:COUN?", "*OPC?", "*CLS", "*DCL",
-    "FRAM:STAT?", "CROS:POS?", "MEAS:LOAD?", "CROS:SPE 5 MM/MIN", "CROS:SPE?",
-    "SHAK:STAT?", "SOUR:FREQ 20 HZ", "SOUR:FREQ?", "POUR:STAT?", "MOUL:STAT?",
-    "DATA:RATE 100 HZ", "DATA:RATE?", "*IDN", "FOO:BAR?", "CROS:SPE 1e9 MM/MIN",
-    "SOUR:FREQ banana", "POUR:COUN -3", ":::", "*OPC?;*IDN?;SYST:ERR?", "x" * 2000,
+    "*CLS", "*DCL", "FRAM:STAT?", "CROS:POS?", "MEAS:LOAD?", "CROS:SPE 5 MM/MIN",
+    "SHAK:STAT?", "SOUR:FREQ 20 HZ", "POUR:STAT?", "MOUL:STAT?", "DATA:RATE 100 HZ", "*IDN",
+    "FOO:BAR?", "CROS:SPE 1e9 MM/MIN", "SOUR:FREQ banana", "POUR:COUN -3", ":::", "x" * 2000,
 ]
 
 
@@ -329,17 +332,23 @@ def case_soak(ports, seconds):
                         s.sendall(bytes(rng.randrange(256) for _ in range(rng.randint(1, 200))))
                         s.sendall(b"\n")
                         continue
-                    line = rng.choice(SOAK_LINES)
-                    s.sendall((line + "\n").encode())
-                    sent += 1
-                    if line.endswith("?") and rng.random() < 0.8:
-                        buf = b""
-                        while not buf.endswith(b"\n"):
-                            data = s.recv(4096)
-                            if not data:
-                                raise EOFError("closed by the server")
-                            buf += data
-                        replied += 1
+                    if rng.random() < 0.5:
+                        s.sendall((rng.choice(SOAK_LINES) + "\n").encode())
+                        sent += 1
+                        continue
+                    # A query every twin answers: read its reply (any earlier replies
+                    # first: the lines before it may have had queries of their own).
+                    s.sendall(b"*DCL\n" if rng.random() < 0.1 else b"")
+                    s.sendall((rng.choice(SOAK_QUERIES) + "\n").encode())
+                    s.sendall(b"*IDN?\n")
+                    sent += 2
+                    buf = b""
+                    while b"granlab," not in buf or not buf.endswith(b"\n"):
+                        data = s.recv(4096)
+                        if not data:
+                            raise EOFError("closed by the server")
+                        buf += data
+                    replied += 1
                 if rng.random() < 0.3:
                     # Hang up abruptly (RST), maybe with a reply or an *OPC? pending.
                     s.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, b"\x01\x00\x00\x00\x00\x00\x00\x00")
