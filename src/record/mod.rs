@@ -15,14 +15,16 @@
 //!
 //! **Crash safety.** The writer closes the open chunk and syncs the file every
 //! [`RecordOptions::flush_every`] (1 s of wall time by default) and on
-//! [`Recorder::flush`]. A process killed at any moment leaves a file whose closed chunks
-//! are valid: streaming readers (Python `mcap`'s `StreamReader`, `io::MessageReader` of the
-//! `mcap` crate) read every message up to the last flush and then report the truncation;
-//! indexed readers (Python `make_reader`, our [`info`] and [`messages`]) need the summary
-//! and refuse the file with [`RecordError::Incomplete`], which points at [`recover`]. That
-//! rebuilds a whole file from every valid record. Dropping a `Recorder` (a panic that
-//! unwinds, a Ctrl-C handler that returns) finishes the file; only a hard kill needs
-//! recovery.
+//! [`Recorder::flush`]. Chunks are built in memory and written whole, each followed by a
+//! provisional end (a footer without summary) that the next write replaces
+//! (`record/commit.rs`). A process killed at any moment leaves a whole MCAP file
+//! without a summary, holding every message up to the last closed chunk: the official
+//! readers read it linearly (Python `mcap`'s `make_reader`, seeking or not, and
+//! `StreamReader`, with their defaults; the `mcap` crate's `MessageStream`); our [`info`]
+//! and [`messages`] need the summary and refuse the file with [`RecordError::Incomplete`],
+//! which points at [`recover`]. That rebuilds a whole file from every valid record.
+//! Dropping a `Recorder` (a panic that unwinds, a Ctrl-C handler that returns) finishes the
+//! file; only a hard kill needs recovery.
 //!
 //! ```no_run
 //! use granlab::record::{self, InstrumentInfo, RecordOptions, Recorder, RunInfo};
@@ -93,6 +95,7 @@
 //! [`info`], [`messages`], [`metadata`] and [`attachments`] read a whole recording
 //! ([`read`]); [`recover`] rescues a damaged one ([`recover`](mod@recover)).
 
+pub(crate) mod commit;
 pub mod encode;
 pub mod error;
 pub mod options;

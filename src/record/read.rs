@@ -159,9 +159,13 @@ fn open(path: &Path) -> Result<Opened, RecordError> {
             }
         }
     }
-    let summary = reader
-        .finish()
-        .ok_or_else(|| incomplete("the footer points at no summary section".into()))?;
+    let summary = reader.finish().ok_or_else(|| {
+        incomplete(
+            "the footer points at no summary section: the provisional end a recorder leaves \
+                 after each flush"
+                .into(),
+        )
+    })?;
     Ok(Opened { file, len, summary })
 }
 

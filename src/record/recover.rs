@@ -5,11 +5,16 @@
 //! (opcode, length, does it fit in the file), so that the report can say exactly where the
 //! valid part ends. Each chunk is decompressed and its CRC checked before any of its
 //! records is kept: a chunk is kept whole or not at all, and a damaged chunk in the middle
-//! costs only itself (the walk goes on after it). The chunk that was open when a writer was
-//! killed still has the placeholder header the writer patches when it closes a chunk (all
-//! lengths `!0`); it is reported as lost, with its bytes. Schemas and channels keep their
-//! ids; messages, metadata and attachments are copied in file order; indexes, statistics
-//! and the summary are rebuilt by the writer.
+//! costs only itself (the walk goes on after it). A killed recorder leaves whole records
+//! and the provisional end it writes after every commit (a data end, a footer that points
+//! at no summary, the end magic: `record/commit.rs`); that is reported as
+//! [`Loss::NoSummary`]: every record on disk is kept, but what the writer held in memory is
+//! lost. Files of granlab before that, and of writers straight to a file, end instead in
+//! the chunk that was open when the writer was killed, still with the placeholder header
+//! the writer patches when it closes a chunk (all lengths `!0`); it is reported as lost,
+//! with its bytes. Schemas and channels keep their ids; messages, metadata and attachments
+//! are copied in file order; indexes, statistics and the summary are rebuilt by the
+//! writer.
 
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::fmt;
@@ -34,6 +39,8 @@ pub const CHUNK_LIMIT: usize = 1 << 30;
 pub enum Loss {
     /// The chunk that was open when the writer stopped: its header is still the
     /// placeholder, so its length is unknown. Holds the messages after the last flush.
+    /// Only in files whose writer wrote chunks straight to the file (granlab before its
+    /// recorder committed whole records, other writers).
     UnfinishedChunk {
         /// Where it starts [byte offset].
         offset: u64,
@@ -86,6 +93,12 @@ pub enum Loss {
     /// The file has no footer (nor, usually, data end or summary): the writer never
     /// finished. The output's summary and indexes are rebuilt; no data is lost by this.
     NoFooter,
+    /// A footer that points at no summary: the provisional end a recorder writes after
+    /// every commit, so the writer never finished (killed after its last flush). Every
+    /// record on disk is kept and the summary rebuilt, but what the writer held in memory
+    /// (the messages after its last flush, at most `flush_every` of wall time) never
+    /// reached the file: counted as lost data, since a killed run almost always held some.
+    NoSummary,
     /// A footer, but not the end magic after it.
     NoEndMagic,
 }
@@ -142,6 +155,11 @@ impl fmt::Display for Loss {
             Loss::NoFooter => write!(
                 f,
                 "no summary, footer or end magic: the writer never finished (rebuilt)"
+            ),
+            Loss::NoSummary => write!(
+                f,
+                "no summary (the footer points at none): the writer never finished; what \
+                 it held after its last flush never reached the file (summary rebuilt)"
             ),
             Loss::NoEndMagic => write!(f, "no end magic after the footer (rebuilt)"),
         }
@@ -465,7 +483,16 @@ pub fn recover(
         src.read_exact(&mut body).map_err(rio)?;
         match opcode {
             op::CHUNK => out.chunk(pos, &head, &body)?,
-            op::FOOTER => footer = true,
+            op::FOOTER => {
+                footer = true;
+                // Summary start 0: no summary (a recorder's provisional end).
+                if body
+                    .get(..8)
+                    .is_some_and(|start| start.iter().all(|&b| b == 0))
+                {
+                    out.report.lost.push(Loss::NoSummary);
+                }
+            }
             _ => match mcap::parse_record(opcode, &body) {
                 Ok(record) => out.take(pos, record)?,
                 Err(e) => out.report.lost.push(Loss::BadRecord {
@@ -620,8 +647,9 @@ mod tests {
         assert_eq!(r.last_log_time_ns, Some(29_000_000_000));
     }
 
-    /// What a killed writer leaves: the open chunk with its placeholder header, written
-    /// straight with the `mcap` crate and abandoned (`mem::forget`) mid-chunk.
+    /// What a killed writer straight to a file leaves (granlab's recorder before it
+    /// committed whole records): the open chunk with its placeholder header, written with
+    /// the `mcap` crate and abandoned (`mem::forget`) mid-chunk.
     #[test]
     fn the_placeholder_chunk_of_a_killed_writer_is_reported_lost() {
         let dir = TempDir::new("placeholder");

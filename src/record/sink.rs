@@ -4,7 +4,6 @@
 
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::BufWriter;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender};
@@ -13,6 +12,7 @@ use std::time::{Duration, Instant};
 
 use mcap::records::{MessageHeader, Metadata};
 
+use super::commit::CommitFile;
 use super::encode::{self, seconds_to_ns, sphere_count};
 use super::error::RecordError;
 use super::options::InstrumentInfo;
@@ -108,11 +108,11 @@ pub(super) struct Channels {
 impl Channels {
     /// Registers every schema and channel, instruments first.
     pub(super) fn register(
-        w: &mut mcap::Writer<BufWriter<File>>,
+        w: &mut mcap::Writer<CommitFile>,
         instruments: &[InstrumentInfo],
     ) -> mcap::McapResult<Channels> {
         let mut topics = BTreeMap::new();
-        let mut add = |w: &mut mcap::Writer<BufWriter<File>>,
+        let mut add = |w: &mut mcap::Writer<CommitFile>,
                        def: SchemaDef,
                        topic: String,
                        metadata: BTreeMap<String, String>|
@@ -205,7 +205,7 @@ impl Channels {
 /// The writer thread's state.
 pub(super) struct Sink {
     path: PathBuf,
-    writer: mcap::Writer<BufWriter<File>>,
+    writer: mcap::Writer<CommitFile>,
     /// A second handle on the file, for `sync_data` (the writer owns the first).
     sync: File,
     channels: Channels,
@@ -229,7 +229,7 @@ impl Sink {
     /// A sink writing to `writer`, with `sync` a second handle on the same file.
     pub(super) fn new(
         path: PathBuf,
-        writer: mcap::Writer<BufWriter<File>>,
+        writer: mcap::Writer<CommitFile>,
         sync: File,
         channels: Channels,
         failed: Arc<AtomicBool>,
@@ -527,8 +527,8 @@ impl Sink {
         } = self;
         writer
             .into_inner()
-            .into_inner()
-            .map_err(|e| RecordError::io(&path, e.into_error()))?;
+            .into_file()
+            .map_err(|e| RecordError::io(&path, e))?;
         sync.sync_all().map_err(|e| RecordError::io(&path, e))?;
         let bytes = sync
             .metadata()

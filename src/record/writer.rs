@@ -6,11 +6,21 @@
 //! has caught up (back-pressure: nothing is dropped). The writer thread encodes the JSON,
 //! writes it through `mcap::Writer` into zstd chunks, and closes the open chunk and syncs
 //! the file (`File::sync_data` on a `try_clone` of the handle) every
-//! [`RecordOptions::flush_every`] of wall time and on [`Recorder::flush`]. A process that
-//! is killed therefore leaves a file that is valid up to its last flush: the chunks closed
-//! by then are on disk with their message indexes; what is lost is the open chunk (whose
-//! header is still the placeholder the writer patches when it closes a chunk) and the
-//! summary, footer and end magic. `granlab recover` rebuilds a whole file from it.
+//! [`RecordOptions::flush_every`] of wall time and on [`Recorder::flush`].
+//!
+//! The `mcap` writer does not write to the file itself but to a `CommitFile`
+//! (`record/commit.rs`), which keeps the open chunk in memory and writes each chunk
+//! whole, in one write, once it is closed (by a flush or on reaching 1 MiB), followed by a
+//! provisional end: a data end and a footer without summary, overwritten by the next
+//! commit. A process that is killed therefore leaves a whole MCAP file without a summary:
+//! every chunk closed by then, with its message indexes once flushed, and the provisional
+//! end. What is lost is what never left memory: the open chunk (the messages since a chunk
+//! last closed, at most [`RecordOptions::flush_every`] of wall time's worth) and the
+//! summary. (A kill in the middle of that one write can leave part of it, at whose start
+//! readers stop.) The official readers read the file linearly (Python `mcap`'s
+//! `make_reader` and `StreamReader` with their defaults); ours need the summary and point
+//! at `granlab recover`, which rebuilds a whole file from it. Before the first chunk closes
+//! the file is empty. A finished file holds exactly the bytes the `mcap` writer produced.
 //!
 //! An error on the writer thread (a full disk) is kept, later calls become no-ops, and
 //! [`Recorder::finish`] returns it. A call that names an instrument the recorder was not
@@ -19,7 +29,6 @@
 
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{self, SyncSender};
@@ -29,6 +38,7 @@ use std::thread::JoinHandle;
 use mcap::records::Metadata;
 use mcap::{Compression, WriteOptions};
 
+use super::commit::CommitFile;
 use super::error::RecordError;
 use super::options::{InstrumentInfo, RecordOptions, RunInfo};
 use super::payload::{LogLevel, ParticleSnapshot, StatsRecord};
@@ -113,7 +123,7 @@ impl Recorder {
         let file = File::create(&path).map_err(|e| RecordError::io(&path, e))?;
         let sync = file.try_clone().map_err(|e| RecordError::io(&path, e))?;
         let mut writer = write_options(options.compression)
-            .create(BufWriter::new(file))
+            .create(CommitFile::new(file))
             .map_err(|e| RecordError::write(&path, e))?;
         let werr = |e| RecordError::write(&path, e);
         // Metadata and attachments first: each closes the open chunk, and written after a
@@ -376,6 +386,7 @@ mod tests {
     use std::time::Duration;
 
     use super::*;
+    use crate::record::commit::PROVISIONAL_END;
     use crate::record::schema;
     use crate::record::testing::{instruments, write_small, TempDir};
     use crate::record::{info, messages, recover, InstrumentInfo};
@@ -563,13 +574,25 @@ mod tests {
         std::fs::copy(&path, &crashed).unwrap();
         rec.sample(0, 300, 3.0, &[3.0, 1.0]);
         rec.finish().unwrap();
+        // On disk: the finished file's first bytes (the chunk and its indexes), then the
+        // provisional end.
+        let (crashed_bytes, whole) = (
+            std::fs::read(&crashed).unwrap(),
+            std::fs::read(&path).unwrap(),
+        );
+        let (kept, end) = crashed_bytes.split_at(crashed_bytes.len() - PROVISIONAL_END.len());
+        assert_eq!(end, PROVISIONAL_END);
+        assert!(whole.starts_with(kept) && whole.len() > crashed_bytes.len());
         let e = info(&crashed).unwrap_err().to_string();
         assert!(e.contains("granlab recover"), "{e}");
         let report = recover(&crashed, dir.file("recovered.mcap")).unwrap();
         assert_eq!(report.messages["/press/telemetry"], 300);
         assert_eq!(report.last_log_time_ns, Some(2_990_000_000));
-        assert!(report.lossless(), "{report}");
-        assert_eq!(report.lost, [crate::record::Loss::NoFooter]);
+        // Every record on disk is kept; a writer that never finished counts as a loss (what
+        // it held in memory), although this one held nothing at the copy.
+        assert!(!report.lossless(), "{report}");
+        assert_eq!(report.lost, [crate::record::Loss::NoSummary]);
+        assert_eq!(report.valid_bytes, report.input_bytes);
     }
 
     #[test]
