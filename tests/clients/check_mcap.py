@@ -8,12 +8,17 @@
                                  there); exit 1 on any mismatch.
     check_mcap.py --stream FILE  a possibly truncated file: the streaming reader, which
                                  needs no summary, reads as far as it can; also says whether
-                                 the indexed reader can open the file. Exit 0 either way.
+                                 the indexed reader can open the file, and what a user's
+                                 first try gets: `make_reader(f).iter_messages()` with its
+                                 defaults (log-time order) on a stream that cannot seek
+                                 ("default_stream") and on the file ("seeking"). Exit 0
+                                 either way.
 
 Prints one JSON object on stdout: messages per topic, schema name per topic, metadata and
 attachment names, and for --stream where and why reading stopped.
 """
 
+import io
 import json
 import sys
 from collections import Counter
@@ -138,6 +143,46 @@ def check_whole(path):
     )
 
 
+class NoSeek(io.RawIOBase):
+    """A file read as a pipe would be: `make_reader` then picks its non-seeking reader."""
+
+    def __init__(self, f):
+        self._f = f
+
+    def readable(self):
+        return True
+
+    def seekable(self):
+        return False
+
+    def readinto(self, buf):
+        data = self._f.read(len(buf))
+        buf[: len(data)] = data
+        return len(data)
+
+
+def default_read(path, seekable):
+    """`make_reader(f).iter_messages()` with every default: what it yields, where it stops."""
+    counts = Counter()
+    last_log_time = None
+    error = None
+    with open(path, "rb") as f:
+        source = f if seekable else io.BufferedReader(NoSeek(f))
+        try:
+            for _, channel, message in make_reader(source).iter_messages():
+                counts[channel.topic] += 1
+                last_log_time = message.log_time
+        except Exception as e:  # a verdict, not a crash of the checker
+            error = f"{type(e).__name__}: {e}"
+    return {
+        "ok": error is None,
+        "messages": dict(sorted(counts.items())),
+        "message_count": sum(counts.values()),
+        "last_log_time": last_log_time,
+        "error": error,
+    }
+
+
 def check_stream(path):
     schemas, channels, counts, metadata, attachments, last, error = stream(path)
     indexed_error = None
@@ -160,6 +205,8 @@ def check_stream(path):
                 "attachments": attachments,
                 "error": error,
                 "indexed_error": indexed_error,
+                "default_stream": default_read(path, seekable=False),
+                "seeking": default_read(path, seekable=True),
             }
         )
     )
