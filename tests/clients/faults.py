@@ -27,12 +27,6 @@ Every case ends by checking that all three ports answer *IDN? (on new connection
 lines (queries, settings, unknown headers, bad values, binary garbage, over-long lines,
 *OPC?, *DCL), some hanging up abruptly; every connection must be served.
 
-    faults.py read FILE
-
-reads a recording (a killed one) with the official `mcap` reader exactly as a user's
-script would by default: `make_reader` on a stream that cannot seek (the streaming
-reader) and `iter_messages()` with its defaults (in log-time order).
-
 Prints one JSON object with what it saw; exits non-zero on the first check that fails.
 """
 
@@ -275,31 +269,6 @@ def case_fds(ports):
             time.sleep(0.2)
 
 
-def read_default(path):
-    from collections import Counter
-
-    from mcap.reader import make_reader
-
-    class Unseekable:
-        def __init__(self, f):
-            self.f = f
-
-        def read(self, n=-1):
-            return self.f.read(n)
-
-        def seekable(self):
-            return False
-
-    counts = Counter()
-    with open(path, "rb") as f:
-        reader = make_reader(Unseekable(f))
-        for _schema, channel, _message in reader.iter_messages():
-            counts[channel.topic] += 1
-    OUT["reader"] = type(reader).__name__
-    OUT["messages"] = dict(counts)
-    check(sum(counts.values()) > 0, "the default reader read messages")
-
-
 # Queries every twin answers, and lines whose replies (if any) the soak does not wait for:
 # settings, queries of another twin's commands and bad lines (errors are queued, never
 # replied), over-long lines, device clears.
@@ -377,11 +346,6 @@ def main():
         ports = dict(zip(["instron", "shaker", "clamshell"], map(int, sys.argv[2:5])))
         case_soak(ports, float(sys.argv[5]))
         all_answer(ports)
-        OUT["ok"] = True
-        print(json.dumps(OUT))
-        return
-    if case == "read":
-        read_default(sys.argv[2])
         OUT["ok"] = True
         print(json.dumps(OUT))
         return

@@ -11,8 +11,9 @@
 //! - `*OPC?` holds only its own client: others are served meanwhile (20 at once), another
 //!   client's `TEST:STOP` ends the wait at once, `*DCL` lets it go, a hang-up releases it;
 //! - 120 connections under `prlimit --nofile=64`: the port keeps accepting afterwards;
-//! - SIGKILL while recording: the official reader's default streaming mode reads the file
-//!   up to its last flushed chunk, and `granlab recover` makes it whole;
+//! - SIGKILL while recording: the official reader, in every mode (streaming with CRCs, and
+//!   `make_reader` with its defaults on a pipe and on the file), reads the file up to its
+//!   last flushed chunk, and `granlab recover` makes it whole with those messages;
 //! - `granlab validate --json` into a closed pipe: no panic, a quiet non-zero exit;
 //! - SIGTERM ends `granlab run` with its recording finished; a procedure's `loop {}` ends on
 //!   its operations budget, and a waiting loop on its wall-time budget, each naming its
@@ -311,28 +312,35 @@ fn sigkill_while_serving_leaves_a_recording_the_default_reader_reads() {
     std::thread::sleep(Duration::from_millis(3500));
     let (code, _) = served.signal("KILL");
     assert_eq!(code, None, "killed by the signal");
+    // Every mode of the official reader: the streaming reader with CRCs, and
+    // `make_reader(f).iter_messages()` with its defaults on a pipe and on the file.
     let out = Command::new(&python)
-        .arg(scripts().join("faults.py"))
-        .arg("read")
+        .arg(scripts().join("check_mcap.py"))
+        .arg("--stream")
         .arg(&recording)
         .output()
         .unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "the default streaming reader: {text}{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report: serde_json::Value = serde_json::from_str(text.trim()).unwrap();
+    let report: serde_json::Value = serde_json::from_str(text.trim())
+        .unwrap_or_else(|e| panic!("{e}: {text}{}", String::from_utf8_lossy(&out.stderr)));
+    let read = report["message_count"].as_u64().unwrap_or(0);
+    assert!(report["ok"] == true && read > 0, "{report}");
+    for mode in ["default_stream", "seeking"] {
+        assert_eq!(report[mode]["ok"], true, "{mode}: {report}");
+        assert_eq!(report[mode]["message_count"].as_u64(), Some(read), "{mode}: {report}");
+    }
     assert!(count(&report, "/dem/stats") > 0, "{report}");
     let whole = scratch.path("recovered.mcap");
-    let status = Command::new(GRANLAB)
+    // `recover` makes it whole, saying what the kill lost (the summary; exit code 1).
+    let out = Command::new(GRANLAB)
         .args(["recover"])
         .args([&recording, &whole])
         .output()
         .unwrap();
-    assert!(status.status.success(), "{status:?}");
-    check_whole(&python, &whole);
+    let said = String::from_utf8_lossy(&out.stdout);
+    assert!(said.contains("lost"), "{said}");
+    let whole_report = check_whole(&python, &whole);
+    assert_eq!(whole_report["message_count"].as_u64(), Some(read), "{whole_report}");
 }
 
 #[test]

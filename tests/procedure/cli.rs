@@ -122,8 +122,10 @@ fn a_killed_run_is_readable_and_recoverable() {
     child.wait().unwrap();
     let e = record::info(&path).unwrap_err();
     assert!(matches!(e, RecordError::Incomplete { .. }), "{e:?}");
+    // The official reader reads a killed run to its last flushed chunk (written whole,
+    // with a provisional end), in every mode.
     if let Some(v) = check_stream(&path) {
-        assert_eq!(v["ok"], false, "{v}");
+        assert_eq!(v["ok"], true, "{v}");
         assert!(v["message_count"].as_u64().unwrap() > 10, "{v}");
     }
     let out = Command::new(granlab())
