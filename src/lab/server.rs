@@ -165,6 +165,9 @@ pub struct Lab {
     ports: std::sync::Mutex<Vec<(String, Arc<PortHealth>)>>,
 }
 
+/// The first client number of the mock serial links ([`Lab::connect`]).
+const SERIAL_CLIENTS: u64 = 1 << 32;
+
 /// A message for the lab's log from outside the bench thread: (source, level, text).
 type LabLog = std::sync::mpsc::Sender<(String, LogLevel, String)>;
 
@@ -288,7 +291,9 @@ impl Lab {
             wires,
             stop,
             thread: Some(thread),
-            next_client: std::sync::atomic::AtomicU64::new(1),
+            // Serial clients are numbered apart from the TCP listeners' (1, 2, 3, ...), so
+            // that each client's *OPC? holds it alone.
+            next_client: std::sync::atomic::AtomicU64::new(SERIAL_CLIENTS),
             log,
             ports: std::sync::Mutex::new(Vec::new()),
         })
