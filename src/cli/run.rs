@@ -185,7 +185,7 @@ pub fn run(args: &RunArgs) -> Result<(), Failure> {
             (None, None) => ("ok", None),
         };
         println!(
-            "procedure={} recording={} sim_s={:.4} wall_s={:.1} rtf={:.4} steps={} rested={} messages={} result={result}{}",
+            "procedure={} recording={} sim_s={:.4} wall_s={:.1} rtf={:.4} steps={} rested={} messages={} state_hash={:016x} result={result}{}",
             p.name,
             path.display(),
             outcome.sim_time,
@@ -194,6 +194,7 @@ pub fn run(args: &RunArgs) -> Result<(), Failure> {
             outcome.steps,
             outcome.skipped,
             outcome.recording.total_messages,
+            outcome.state_hash,
             why.as_ref()
                 .map(|w| format!(" reason={:?}", w.lines().next().unwrap_or_default()))
                 .unwrap_or_default()

@@ -413,6 +413,10 @@ pub struct RunOutcome {
     pub specimen: Option<String>,
     /// The log: (time [s], level, message).
     pub log: Vec<(Real, LogLevel, String)>,
+    /// The DEM state's hash at the end ([`crate::dem::World::state_hash`]), also recorded as
+    /// the last mark, `final` (`state_hash`: 16 hex digits): the same run gives the same
+    /// hash alone, in a campaign or as a Slurm task, with any number of threads.
+    pub state_hash: u64,
 }
 
 /// The rig a procedure asks for with its `rig` parameter (`full`, the default, or `small`),
@@ -628,6 +632,13 @@ fn finish(
     session.progress.finish();
     let sim_time = session.bench.time();
     let steps = session.bench.world.step;
+    let state_hash = session.bench.world.state_hash();
+    if let Some(r) = &session.observer.recorder {
+        let mut values = serde_json::Map::new();
+        values.insert("state_hash".into(), format!("{state_hash:016x}").into());
+        values.insert("steps".into(), steps.into());
+        r.mark(sim_time, "final", &values);
+    }
     let skipped = session.bench.rest().skipped;
     let specimen = session.specimen.take();
     let log = std::mem::take(&mut session.log);
@@ -646,5 +657,6 @@ fn finish(
         error,
         specimen,
         log,
+        state_hash,
     })
 }
