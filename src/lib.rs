@@ -17,11 +17,14 @@
 //! - [`record`]: MCAP writing, reading, recovery; [`validate`]: protocol timing checks;
 //! - [`analysis`]: fits and distributions on plain data; [`report`]: recordings loaded,
 //!   analysed and written as CSV, SVG/PNG figures and HTML;
+//! - [`campaign`]: many runs as one experiment (a grid of parameters), on this machine or
+//!   as a Slurm job array, resumable, with a manifest and reports;
 //! - [`cli`]: the `granlab` command line, one file per subcommand.
 //!
 //! `ARCHITECTURE.md` has the file-level map and the direction of dependencies.
 
 pub mod analysis;
+pub mod campaign;
 pub mod cli;
 pub mod dem;
 pub mod lab;

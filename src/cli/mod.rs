@@ -9,6 +9,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 pub mod bench;
+pub mod campaign;
 pub mod info;
 pub mod instruments;
 pub mod recover;
@@ -57,6 +58,9 @@ pub enum Command {
     /// Analyse recordings of `granlab run` and write CSV, SVG and PNG figures, and an HTML
     /// page (trials averaged per shape and pre-strain).
     Report(report::ReportArgs),
+    /// Run a campaign file (a grid of runs) on this machine or on a Slurm cluster, resume
+    /// it, or say where it stands (`granlab campaign status DIR`).
+    Campaign(campaign::CampaignArgs),
 }
 
 /// How a subcommand failed, which decides the exit code.
@@ -133,6 +137,7 @@ pub fn main() -> ExitCode {
         Command::Validate(args) => validate::run(&args),
         Command::Replay(args) => replay::run(&args),
         Command::Report(args) => report::run(&args),
+        Command::Campaign(args) => campaign::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
