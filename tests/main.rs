@@ -1,5 +1,7 @@
 //! The one integration-test binary of granlab: each area of the crate is a module.
 //!
+//! - [`campaign`]: `granlab campaign` on small campaigns: local runs, resume, failures, a
+//!   killed run recovered, bad files; the same campaign through Slurm and locally.
 //! - [`physics`]: the DEM core against analytic results and invariants (Hertz impact,
 //!   restitution, friction, energy, rotation, pair forces, piles, walls, blow-up,
 //!   determinism).
@@ -15,6 +17,7 @@
 //! - [`report`]: `granlab report` on constructed recordings with known answers and on a
 //!   real run.
 
+mod campaign;
 mod clients;
 mod physics;
 mod procedure;

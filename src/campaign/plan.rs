@@ -24,7 +24,8 @@ pub const MAX_RUNS: usize = 100_000;
 /// One run of a campaign.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct RunSpec {
-    /// Stable id: `<study>-<grid values>-<hash>`.
+    /// Stable id: `<study>-<grid key and value>...-<hash>` (`pull-seed1-shapeZ-1a2b3c4d`; the
+/// key left out where the study is named after it: `eps0-0.01-...`).
     pub id: String,
     /// The study it belongs to.
     pub study: String,
@@ -292,7 +293,10 @@ pub fn expand(parsed: &Parsed, path: &Path, flags: &ResourceFlags) -> Result<Pla
                 let v = &vals[picked[i]];
                 sets.insert(key.clone(), v.clone());
                 prefix.push('-');
-                prefix.push_str(&id_part(key));
+                // `eps0-0.01` in a study named after its one key, else `seed1`.
+                if *key != sname {
+                    prefix.push_str(&id_part(key));
+                }
                 prefix.push_str(&id_part(v));
             }
             let sets: Vec<String> = sets.iter().map(|(k, v)| format!("{k}={v}")).collect();
@@ -342,8 +346,13 @@ pub fn run_id(prefix: &str, procedure: &str, sets: &[String]) -> String {
         h = fnv1a(h, b"\n");
         h = fnv1a(h, s.as_bytes());
     }
+    // A finishing mix (MurmurHash3's), so that runs that differ in one digit differ in
+    // every digit of the id.
+    h ^= h >> 33;
+    h = h.wrapping_mul(0xff51_afd7_ed55_8ccd);
+    h ^= h >> 33;
     let prefix: String = prefix.chars().take(80).collect();
-    format!("{prefix}-{:08x}", (h >> 32) ^ (h & 0xffff_ffff))
+    format!("{prefix}-{:08x}", h >> 32)
 }
 
 fn resources(parsed: &Parsed, flags: &ResourceFlags) -> Result<RunResources, SceneError> {
@@ -495,7 +504,7 @@ mod tests {
             "c.toml:3:17: study[0].grid.lift = [10, 5000]: 5000: 5000 is out of range: a number from 1 to 500 (`lift` is a number from 1 to 500; default 30)"
         );
         let e = plan("[[study]]\nprocedure = \"pull\"\nset = { trials = 3 }\n").unwrap_err();
-        assert!(e.starts_with("c.toml:3:17: study[0].set.trials = 3: a campaign makes one recording per run"), "{e}");
+        assert!(e.starts_with("c.toml:3:18: study[0].set.trials = 3: a campaign makes one recording per run"), "{e}");
         let e = plan("[[study]]\nprocedure = \"pul\"\n").unwrap_err();
         assert!(e.starts_with("c.toml:2:13: study[0].procedure = \"pul\": neither a shipped procedure"), "{e}");
         let e = plan("[resources]\nmemory = \"2 parsecs\"\n[[study]]\nprocedure = \"pull\"\n").unwrap_err();
