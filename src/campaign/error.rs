@@ -52,6 +52,9 @@ impl CampaignError {
 
     /// Whether it is the user's input that is wrong.
     pub fn is_input(&self) -> bool {
-        matches!(self, CampaignError::File(_) | CampaignError::Flag(_) | CampaignError::Folder { .. })
+        matches!(
+            self,
+            CampaignError::File(_) | CampaignError::Flag(_) | CampaignError::Folder { .. }
+        )
     }
 }

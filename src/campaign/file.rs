@@ -38,7 +38,6 @@ use serde::Deserialize;
 
 use crate::scene::source::{parse_toml, SceneError, Source};
 
-
 /// A campaign file as written (before expansion: see [`super::plan`]).
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -160,7 +159,9 @@ pub fn grid_values(v: &toml::Value) -> Result<Vec<String>, String> {
             }
             items
                 .iter()
-                .map(|x| value_text(x).ok_or_else(|| format!("a list of lists or tables; {ALLOWED}")))
+                .map(|x| {
+                    value_text(x).ok_or_else(|| format!("a list of lists or tables; {ALLOWED}"))
+                })
                 .collect()
         }
         toml::Value::Table(t) => {
@@ -213,7 +214,7 @@ pub fn memory_mib(text: &str) -> Result<u64, String> {
         }
     };
     let mib = (n * factor).ceil();
-    if !(mib >= 1.0 && mib < 1e12) {
+    if !(1.0..1e12).contains(&mib) {
         return Err(format!("`{text}`: a size from 1 MB up"));
     }
     Ok(mib as u64)
@@ -235,13 +236,22 @@ mod tests {
 
     #[test]
     fn grid_values_take_lists_ranges_and_single_values() {
-        let v = |s: &str| -> toml::Value { toml::from_str::<toml::Table>(&format!("x = {s}")).unwrap()["x"].clone() };
+        let v = |s: &str| -> toml::Value {
+            toml::from_str::<toml::Table>(&format!("x = {s}")).unwrap()["x"].clone()
+        };
         assert_eq!(grid_values(&v("[\"Z\", \"U\"]")).unwrap(), ["Z", "U"]);
-        assert_eq!(grid_values(&v("{ from = 1, to = 3 }")).unwrap(), ["1", "2", "3"]);
+        assert_eq!(
+            grid_values(&v("{ from = 1, to = 3 }")).unwrap(),
+            ["1", "2", "3"]
+        );
         assert_eq!(grid_values(&v("0.05")).unwrap(), ["0.05"]);
-        assert!(grid_values(&v("{ from = 3, to = 1 }")).unwrap_err().contains("before it starts"));
+        assert!(grid_values(&v("{ from = 3, to = 1 }"))
+            .unwrap_err()
+            .contains("before it starts"));
         assert!(grid_values(&v("[]")).unwrap_err().contains("empty"));
-        assert!(grid_values(&v("{ from = 1, to = 10000000 }")).unwrap_err().contains("at most"));
+        assert!(grid_values(&v("{ from = 1, to = 10000000 }"))
+            .unwrap_err()
+            .contains("at most"));
     }
 
     #[test]

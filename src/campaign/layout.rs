@@ -79,7 +79,11 @@ impl Layout {
     /// `logs/ID.recovered-N.mcap`: the first N not taken.
     pub fn recovered(&self, id: &str) -> PathBuf {
         (1..)
-            .map(|n| self.root.join("logs").join(format!("{id}.recovered-{n}.mcap")))
+            .map(|n| {
+                self.root
+                    .join("logs")
+                    .join(format!("{id}.recovered-{n}.mcap"))
+            })
             .find(|p| !p.exists())
             .expect("some number is free")
     }

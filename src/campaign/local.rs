@@ -23,7 +23,8 @@ use super::CampaignError;
 /// How many runs at once with how many threads each: `jobs` and `threads` as given, or
 /// derived from the machine's cores (`cores / threads` runs; at least one).
 pub fn share(cores: usize, jobs: Option<usize>, threads: usize) -> usize {
-    jobs.unwrap_or_else(|| (cores / threads.max(1)).max(1)).max(1)
+    jobs.unwrap_or_else(|| (cores / threads.max(1)).max(1))
+        .max(1)
 }
 
 /// A run's progress, from the end of its log: `t = 1.2340 s: message`.
@@ -43,7 +44,7 @@ fn latest(layout: &Layout, id: &str) -> String {
 
 enum Event {
     Started(usize),
-    Finished(usize, Result<RunResult, CampaignError>),
+    Finished(usize, Box<Result<RunResult, CampaignError>>),
 }
 
 /// Runs `todo` (indices into `runs`), `jobs` at once; `finished` is called on this thread
@@ -60,7 +61,8 @@ pub fn run(
 ) -> Vec<Option<Result<RunResult, CampaignError>>> {
     let next = AtomicUsize::new(0);
     let (tx, rx) = mpsc::channel::<Event>();
-    let mut results: Vec<Option<Result<RunResult, CampaignError>>> = todo.iter().map(|_| None).collect();
+    let mut results: Vec<Option<Result<RunResult, CampaignError>>> =
+        todo.iter().map(|_| None).collect();
     let total = todo.len();
     let mp = MultiProgress::with_draw_target(ProgressDrawTarget::stderr());
     let plain = mp.is_hidden();
@@ -85,14 +87,16 @@ pub fn run(
                 }
                 let _ = tx.send(Event::Started(k));
                 let r = task::execute(layout, &runs[todo[k]], options, stop);
-                let _ = tx.send(Event::Finished(k, r));
+                let _ = tx.send(Event::Finished(k, Box::new(r)));
             });
         }
         drop(tx);
         let mut bars: Vec<Option<(ProgressBar, Instant)>> = todo.iter().map(|_| None).collect();
         let (mut done, mut running) = (0usize, 0usize);
         let mut counts: std::collections::BTreeMap<&'static str, usize> = Default::default();
-        let line = |done: usize, running: usize, counts: &std::collections::BTreeMap<&'static str, usize>| {
+        let line = |done: usize,
+                    running: usize,
+                    counts: &std::collections::BTreeMap<&'static str, usize>| {
             let c: Vec<String> = counts.iter().map(|(k, n)| format!("{n} {k}")).collect();
             format!(
                 "{done} of {total} done{}{}, {running} running, {:.0} s",
@@ -110,12 +114,16 @@ pub fn run(
                         eprintln!("campaign: {id} started ({})", line(done, running, &counts));
                     } else {
                         let bar = mp.insert_before(&campaign, ProgressBar::new_spinner());
-                        bar.set_style(ProgressStyle::with_template("  {spinner} {msg}").expect("a valid template"));
+                        bar.set_style(
+                            ProgressStyle::with_template("  {spinner} {msg}")
+                                .expect("a valid template"),
+                        );
                         bar.set_message(id.clone());
                         bars[k] = Some((bar, Instant::now()));
                     }
                 }
                 Ok(Event::Finished(k, r)) => {
+                    let r = *r;
                     running -= 1;
                     done += 1;
                     let spec = &runs[todo[k]];
@@ -130,7 +138,10 @@ pub fn run(
                             "{} {word} in {:.1} s{}",
                             spec.id,
                             res.wall_s,
-                            res.reason.as_ref().map(|w| format!(": {w}")).unwrap_or_default()
+                            res.reason
+                                .as_ref()
+                                .map(|w| format!(": {w}"))
+                                .unwrap_or_default()
                         ),
                         Err(e) => format!("{} {word}: {e}", spec.id),
                     };

@@ -168,7 +168,10 @@ pub fn done(layout: &Layout, id: &str) -> Option<RunResult> {
 /// process that holds the log open, `granlab run` included, so an orphaned run still
 /// counts).
 pub fn busy(layout: &Layout, id: &str) -> bool {
-    let Ok(f) = std::fs::OpenOptions::new().append(true).open(layout.log(id)) else {
+    let Ok(f) = std::fs::OpenOptions::new()
+        .append(true)
+        .open(layout.log(id))
+    else {
         return false;
     };
     matches!(f.try_lock(), Err(std::fs::TryLockError::WouldBlock))
@@ -183,7 +186,9 @@ pub fn state(layout: &Layout, id: &str) -> (Status, Option<RunResult>) {
         return (r.status.unwrap_or(Status::Ok), Some(r));
     }
     match RunResult::read(layout, id) {
-        Some(r) if !r.status.is_some_and(Status::is_done) => (r.status.unwrap_or(Status::Error), Some(r)),
+        Some(r) if !r.status.is_some_and(Status::is_done) => {
+            (r.status.unwrap_or(Status::Error), Some(r))
+        }
         // A result of the physics whose recording is not whole any more.
         Some(r) => (Status::Truncated, Some(r)),
         None if layout.recording(id).exists() => (Status::Truncated, None),

@@ -25,7 +25,7 @@ pub const MAX_RUNS: usize = 100_000;
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct RunSpec {
     /// Stable id: `<study>-<grid key and value>...-<hash>` (`pull-seed1-shapeZ-1a2b3c4d`; the
-/// key left out where the study is named after it: `eps0-0.01-...`).
+    /// key left out where the study is named after it: `eps0-0.01-...`).
     pub id: String,
     /// The study it belongs to.
     pub study: String,
@@ -214,7 +214,10 @@ pub fn expand(parsed: &Parsed, path: &Path, flags: &ResourceFlags) -> Result<Pla
     }
     let resources = resources(parsed, flags)?;
     if f.study.is_empty() {
-        return Err(err("study", "no [[study]]: a campaign needs at least one".into()));
+        return Err(err(
+            "study",
+            "no [[study]]: a campaign needs at least one".into(),
+        ));
     }
     let base = path.parent().unwrap_or(Path::new("")).to_path_buf();
     let base = if base.as_os_str().is_empty() {
@@ -227,7 +230,10 @@ pub fn expand(parsed: &Parsed, path: &Path, flags: &ResourceFlags) -> Result<Pla
     let mut study_names: Vec<String> = Vec::new();
     for (k, study) in f.study.iter().enumerate() {
         let at = format!("study[{k}]");
-        let sname = study.name.clone().unwrap_or_else(|| format!("study{}", k + 1));
+        let sname = study
+            .name
+            .clone()
+            .unwrap_or_else(|| format!("study{}", k + 1));
         if !plain_name(&sname) {
             return Err(err(
                 &format!("{at}.name"),
@@ -235,13 +241,19 @@ pub fn expand(parsed: &Parsed, path: &Path, flags: &ResourceFlags) -> Result<Pla
             ));
         }
         if study_names.contains(&sname) {
-            return Err(err(&format!("{at}.name"), "another study has this name".into()));
+            return Err(err(
+                &format!("{at}.name"),
+                "another study has this name".into(),
+            ));
         }
         study_names.push(sname.clone());
         let l = load(&study.procedure, &base).map_err(|e| err(&format!("{at}.procedure"), e))?;
         // The fixed values: the file's [set], then the study's own.
         let mut fixed: BTreeMap<String, String> = BTreeMap::new();
-        for (scope, table) in [("set".to_string(), &f.set), (format!("{at}.set"), &study.set)] {
+        for (scope, table) in [
+            ("set".to_string(), &f.set),
+            (format!("{at}.set"), &study.set),
+        ] {
             for (key, v) in table {
                 let kp = format!("{scope}.{key}");
                 let text = value_text(v)
@@ -262,7 +274,10 @@ pub fn expand(parsed: &Parsed, path: &Path, flags: &ResourceFlags) -> Result<Pla
         for (key, v) in &study.grid {
             let kp = format!("{at}.grid.{key}");
             if study.set.contains_key(key) {
-                return Err(err(&kp, format!("`{key}` is also in this study's `set`: give it in one place")));
+                return Err(err(
+                    &kp,
+                    format!("`{key}` is also in this study's `set`: give it in one place"),
+                ));
             }
             let texts = grid_values(v).map_err(|e| err(&kp, e))?;
             let mut canon = Vec::new();
@@ -277,7 +292,10 @@ pub fn expand(parsed: &Parsed, path: &Path, flags: &ResourceFlags) -> Result<Pla
             axes.push((key.clone(), canon));
         }
         if count.saturating_add(runs.len()) > MAX_RUNS {
-            return Err(err(&format!("{at}.grid"), format!("{count} runs: a campaign makes at most {MAX_RUNS}")));
+            return Err(err(
+                &format!("{at}.grid"),
+                format!("{count} runs: a campaign makes at most {MAX_RUNS}"),
+            ));
         }
         // Every combination, the last key fastest.
         for n in 0..count {
@@ -420,7 +438,10 @@ fn reports(
             if !studies.contains(s) {
                 return Err(src.error(
                     &format!("{at}.studies[{i}]"),
-                    format!("no study of that name; the studies are: {}", studies.join(", ")),
+                    format!(
+                        "no study of that name; the studies are: {}",
+                        studies.join(", ")
+                    ),
                 ));
             }
         }
@@ -439,11 +460,10 @@ fn reports(
         let mut groups: BTreeMap<Vec<String>, Vec<String>> = BTreeMap::new();
         let mut order: Vec<Vec<String>> = Vec::new();
         for run in chosen {
-            let key: Vec<String> = r
-                .by
-                .iter()
-                .map(|b| run.values.get(b).cloned().unwrap_or_else(|| "none".into()))
-                .collect();
+            let key: Vec<String> =
+                r.by.iter()
+                    .map(|b| run.values.get(b).cloned().unwrap_or_else(|| "none".into()))
+                    .collect();
             if !groups.contains_key(&key) {
                 order.push(key.clone());
             }
@@ -457,7 +477,10 @@ fn reports(
                 folder.push_str(&id_part(v));
             }
             if out.iter().any(|o| o.name == folder) {
-                return Err(src.error(&format!("{at}.name"), format!("report `{folder}` is made twice")));
+                return Err(src.error(
+                    &format!("{at}.name"),
+                    format!("report `{folder}` is made twice"),
+                ));
             }
             out.push(ReportPlan {
                 name: folder,
@@ -484,9 +507,20 @@ mod tests {
         )
         .unwrap();
         assert_eq!(p.runs.len(), 6);
-        assert!(p.runs[0].id.starts_with("p-seed1-shapeZ-"), "{}", p.runs[0].id);
-        assert!(p.runs[1].id.starts_with("p-seed1-shapeU-"), "{}", p.runs[1].id);
-        assert_eq!(p.runs[0].sets, ["count=15", "rig=small", "seed=1", "shape=Z"]);
+        assert!(
+            p.runs[0].id.starts_with("p-seed1-shapeZ-"),
+            "{}",
+            p.runs[0].id
+        );
+        assert!(
+            p.runs[1].id.starts_with("p-seed1-shapeU-"),
+            "{}",
+            p.runs[1].id
+        );
+        assert_eq!(
+            p.runs[0].sets,
+            ["count=15", "rig=small", "seed=1", "shape=Z"]
+        );
         // The same values written otherwise are the same run.
         let q = plan(
             "[[study]]\nname = \"p\"\nprocedure = \"pull\"\nset = { count = \"15\", rig = \"small\" }\ngrid = { seed = [1, 2, 3], shape = [\"Z\", \"U\"] }\n",
@@ -498,21 +532,39 @@ mod tests {
 
     #[test]
     fn bad_values_are_located_with_what_is_allowed() {
-        let e = plan("[[study]]\nprocedure = \"pull\"\ngrid = { lift = [10, 5000] }\n").unwrap_err();
+        let e =
+            plan("[[study]]\nprocedure = \"pull\"\ngrid = { lift = [10, 5000] }\n").unwrap_err();
         assert_eq!(
             e,
             "c.toml:3:17: study[0].grid.lift = [10, 5000]: 5000: 5000 is out of range: a number from 1 to 500 (`lift` is a number from 1 to 500; default 30)"
         );
         let e = plan("[[study]]\nprocedure = \"pull\"\nset = { trials = 3 }\n").unwrap_err();
-        assert!(e.starts_with("c.toml:3:18: study[0].set.trials = 3: a campaign makes one recording per run"), "{e}");
+        assert!(
+            e.starts_with(
+                "c.toml:3:18: study[0].set.trials = 3: a campaign makes one recording per run"
+            ),
+            "{e}"
+        );
         let e = plan("[[study]]\nprocedure = \"pul\"\n").unwrap_err();
-        assert!(e.starts_with("c.toml:2:13: study[0].procedure = \"pul\": neither a shipped procedure"), "{e}");
-        let e = plan("[resources]\nmemory = \"2 parsecs\"\n[[study]]\nprocedure = \"pull\"\n").unwrap_err();
-        assert!(e.starts_with("c.toml:2:10: resources.memory = \"2 parsecs\": unknown unit"), "{e}");
+        assert!(
+            e.starts_with("c.toml:2:13: study[0].procedure = \"pul\": neither a shipped procedure"),
+            "{e}"
+        );
+        let e = plan("[resources]\nmemory = \"2 parsecs\"\n[[study]]\nprocedure = \"pull\"\n")
+            .unwrap_err();
+        assert!(
+            e.starts_with("c.toml:2:10: resources.memory = \"2 parsecs\": unknown unit"),
+            "{e}"
+        );
         let e = plan("[[study]]\nprocedure = \"pull\"\ncolour = 1\n").unwrap_err();
         assert!(e.starts_with("c.toml:3:1: study[0].colour: unknown key; allowed keys: name, procedure, set, grid"), "{e}");
         let e = plan("[[study]]\nname = \"a\"\nprocedure = \"pull\"\n[[study]]\nname = \"b\"\nprocedure = \"pull\"\n[[report]]\nstudies = [\"c\"]\n").unwrap_err();
-        assert!(e.contains("report[0].studies[0] = \"c\": no study of that name; the studies are: a, b"), "{e}");
+        assert!(
+            e.contains(
+                "report[0].studies[0] = \"c\": no study of that name; the studies are: a, b"
+            ),
+            "{e}"
+        );
     }
 
     #[test]
@@ -520,7 +572,8 @@ mod tests {
         let e = plan("[[study]]\nname = \"a\"\nprocedure = \"pull\"\n[[study]]\nname = \"a2\"\nprocedure = \"pull\"\n");
         // Different names give different ids: both run (the prefix is part of the id).
         assert!(e.is_ok());
-        let e = plan("[[study]]\nname = \"a\"\nprocedure = \"pull\"\ngrid = { seed = [1, 1] }\n").unwrap_err();
+        let e = plan("[[study]]\nname = \"a\"\nprocedure = \"pull\"\ngrid = { seed = [1, 1] }\n")
+            .unwrap_err();
         assert!(e.contains("1: listed twice"), "{e}");
     }
 

@@ -15,7 +15,12 @@ use super::manifest::{Manifest, Status};
 use super::plan::Plan;
 
 /// Makes the plan's reports; returns name -> `ok`, `unchanged` or why not.
-pub fn make(layout: &Layout, plan: &Plan, manifest: &Manifest, exe: &Path) -> BTreeMap<String, String> {
+pub fn make(
+    layout: &Layout,
+    plan: &Plan,
+    manifest: &Manifest,
+    exe: &Path,
+) -> BTreeMap<String, String> {
     let mut out = BTreeMap::new();
     for r in &plan.reports {
         let mut files = Vec::new();
@@ -29,10 +34,7 @@ pub fn make(layout: &Layout, plan: &Plan, manifest: &Manifest, exe: &Path) -> BT
             }
             let Some(res) = &m.result else { continue };
             files.push(layout.recording(id));
-            inputs += &format!(
-                "{id} {}\n",
-                res.recording_hash.clone().unwrap_or_default()
-            );
+            inputs += &format!("{id} {}\n", res.recording_hash.clone().unwrap_or_default());
         }
         if files.is_empty() {
             out.insert(r.name.clone(), "no finished runs to report on".into());
@@ -52,7 +54,12 @@ pub fn make(layout: &Layout, plan: &Plan, manifest: &Manifest, exe: &Path) -> BT
             Ok(log) => {
                 let err = log.try_clone();
                 let mut cmd = Command::new(exe);
-                cmd.arg("report").args(&files).arg("-o").arg(&dir).stdin(Stdio::null()).stdout(log);
+                cmd.arg("report")
+                    .args(&files)
+                    .arg("-o")
+                    .arg(&dir)
+                    .stdin(Stdio::null())
+                    .stdout(log);
                 if let Ok(err) = err {
                     cmd.stderr(err);
                 }

@@ -66,7 +66,8 @@ pub struct Outcome {
 /// Reads and expands the campaign file; returns the folder's layout and the plan.
 pub fn prepare(options: &CampaignOptions) -> Result<(Layout, Plan, String), CampaignError> {
     let name = options.file.display().to_string();
-    let text = std::fs::read_to_string(&options.file).map_err(|e| CampaignError::io(&options.file, e))?;
+    let text =
+        std::fs::read_to_string(&options.file).map_err(|e| CampaignError::io(&options.file, e))?;
     let parsed = file::parse(&name, &text)?;
     let plan = plan::expand(&parsed, &options.file, &options.resources)?;
     let dir = options
@@ -79,7 +80,9 @@ pub fn prepare(options: &CampaignOptions) -> Result<(Layout, Plan, String), Camp
 
 /// Writes the plan into the folder: `campaign.toml`, `plan.json`, `runs/ID.json`.
 pub fn write_plan(layout: &Layout, plan: &Plan, text: &str) -> Result<(), CampaignError> {
-    layout.create().map_err(|e| CampaignError::io(&layout.root, e))?;
+    layout
+        .create()
+        .map_err(|e| CampaignError::io(&layout.root, e))?;
     let io = |p: PathBuf| move |e| CampaignError::io(&p, e);
     write_atomic(&layout.campaign_file(), text.as_bytes()).map_err(io(layout.campaign_file()))?;
     let json = serde_json::to_string_pretty(plan).expect("a plan serializes");
@@ -152,6 +155,7 @@ pub fn run(options: &CampaignOptions, stop: &Arc<AtomicBool>) -> Result<Outcome,
             let task = TaskOptions {
                 exe: options.exe.clone(),
                 engine: "local".into(),
+                forward_stop: true,
             };
             let results = local::run(&layout, &plan.runs, &todo, jobs, &task, stop, |_, _| {
                 write_manifest(&Manifest::gather(&layout, &plan));
@@ -178,7 +182,8 @@ pub fn run(options: &CampaignOptions, stop: &Arc<AtomicBool>) -> Result<Outcome,
                 })
                 .collect();
             if !todo.is_empty() && !stop.load(std::sync::atomic::Ordering::Relaxed) {
-                let job = slurm::submit(&layout, &plan.name, &todo, &plan.resources, &options.slurm)?;
+                let job =
+                    slurm::submit(&layout, &plan.name, &todo, &plan.resources, &options.slurm)?;
                 eprintln!(
                     "campaign: submitted job array {} ({} tasks) with sbatch; slurm/array-*.sh is its script",
                     job.id,
@@ -220,17 +225,25 @@ fn follow(
             ended += 1;
         }
         let id = job.ids.get(k).map_or("?", String::as_str);
-        eprintln!("campaign: {id} {state} (job {}_{k}; {ended} of {total} tasks ended)", job.id);
+        eprintln!(
+            "campaign: {id} {state} (job {}_{k}; {ended} of {total} tasks ended)",
+            job.id
+        );
     })
 }
 
 /// A run's line in a summary: `ID status wall reason`.
 pub fn run_line(id: &str, status: Status, result: Option<&RunResult>) -> String {
     let wall = result.map_or(String::new(), |r| format!("{:.1} s", r.wall_s));
-    let hash = result.and_then(|r| r.state_hash.clone()).unwrap_or_default();
+    let hash = result
+        .and_then(|r| r.state_hash.clone())
+        .unwrap_or_default();
     let why = result
         .and_then(|r| r.reason.clone())
         .filter(|_| status != Status::Ok)
         .unwrap_or_default();
-    format!("{id:<44} {:<16} {wall:>9}  {hash:<16}  {why}", status.word())
+    format!(
+        "{id:<44} {:<16} {wall:>9}  {hash:<16}  {why}",
+        status.word()
+    )
 }

@@ -81,12 +81,17 @@ pub fn job_script(
     options: &SlurmOptions,
 ) -> String {
     let out = ids.with_extension("");
-    let mut s = String::from("#!/bin/sh\n# Written by `granlab campaign --engine slurm`: one array task per run.\n");
+    let mut s = String::from(
+        "#!/bin/sh\n# Written by `granlab campaign --engine slurm`: one array task per run.\n",
+    );
     s += &format!("#SBATCH --job-name=granlab-{name}\n");
     s += &format!(
         "#SBATCH --array=0-{}{}\n",
         count - 1,
-        options.max_parallel.map(|m| format!("%{m}")).unwrap_or_default()
+        options
+            .max_parallel
+            .map(|m| format!("%{m}"))
+            .unwrap_or_default()
     );
     s += &format!("#SBATCH --output={}-%a.out\n", out.display());
     s += &format!("#SBATCH --chdir={}\n", root.display());
@@ -151,13 +156,19 @@ pub fn submit(
         .trim()
         .to_string();
     if id.is_empty() || !id.chars().all(|c| c.is_ascii_digit()) {
-        return Err(CampaignError::Slurm(format!("sbatch said `{}`, not a job id", out.trim())));
+        return Err(CampaignError::Slurm(format!(
+            "sbatch said `{}`, not a job id",
+            out.trim()
+        )));
     }
     let jobs = dir.join("jobs.txt");
     let mut all = std::fs::read_to_string(&jobs).unwrap_or_default();
     all += &format!("{id} {}\n", ids_file.display());
     write_atomic(&jobs, all.as_bytes()).map_err(|e| CampaignError::io(&jobs, e))?;
-    Ok(Job { id, ids: ids.to_vec() })
+    Ok(Job {
+        id,
+        ids: ids.to_vec(),
+    })
 }
 
 /// The jobs this campaign submitted (`slurm/jobs.txt`), oldest first.
@@ -242,7 +253,7 @@ pub fn follow(
     loop {
         if stop.load(Ordering::Relaxed) && !cancelled {
             cancelled = true;
-            let _ = slurm("scancel", &[job.id.clone()]);
+            let _ = slurm("scancel", std::slice::from_ref(&job.id));
         }
         match queue_states(&job.id) {
             Some(states) => {
@@ -295,7 +306,10 @@ pub fn collect(layout: &Layout, job: &Job, states: &BTreeMap<usize, String>) -> 
                     continue;
                 }
                 let state = states.get(&k).map_or("unknown to Slurm", String::as_str);
-                let mut lost = previous.as_ref().map(|r| r.lost.clone()).unwrap_or_default();
+                let mut lost = previous
+                    .as_ref()
+                    .map(|r| r.lost.clone())
+                    .unwrap_or_default();
                 lost.extend(task::salvage(layout, id));
                 let r = RunResult {
                     id: id.clone(),
@@ -336,6 +350,7 @@ pub fn run_task(
     let options = task::TaskOptions {
         exe,
         engine: engine_word(&job, index),
+        forward_stop: false,
     };
     task::execute(layout, &spec, &options, stop)
 }
@@ -359,10 +374,20 @@ mod tests {
             max_parallel: Some(4),
             sbatch_args: vec![],
         };
-        let s = job_script("c", Path::new("/data/c"), Path::new("/data/c/slurm/array-1.ids"), 3, &r, &o);
+        let s = job_script(
+            "c",
+            Path::new("/data/c"),
+            Path::new("/data/c/slurm/array-1.ids"),
+            3,
+            &r,
+            &o,
+        );
         assert!(s.contains("#SBATCH --array=0-2%4\n"), "{s}");
         assert!(s.contains("#SBATCH --cpus-per-task=2\n#SBATCH --mem=2048M\n#SBATCH --time=30\n#SBATCH --partition=batch\n"), "{s}");
-        assert!(s.contains("#SBATCH --output=/data/c/slurm/array-1-%a.out\n"), "{s}");
+        assert!(
+            s.contains("#SBATCH --output=/data/c/slurm/array-1-%a.out\n"),
+            "{s}"
+        );
         assert!(s.ends_with("exec '/opt/granlab'\\''s/granlab' campaign task '/data/c' --ids '/data/c/slurm/array-1.ids' --index \"$SLURM_ARRAY_TASK_ID\"\n"), "{s}");
     }
 }

@@ -48,10 +48,16 @@ pub fn render(layout: &Layout, m: &Manifest) -> String {
         "run", "status", "wall", "state hash"
     );
     for r in &m.runs {
-        s += &format!("  {}\n", run_line(&r.id, r.status, r.result.as_ref()).trim_end());
+        s += &format!(
+            "  {}\n",
+            run_line(&r.id, r.status, r.result.as_ref()).trim_end()
+        );
         if let Some(res) = &r.result {
             if !res.lost.is_empty() {
-                s += &format!("    a killed attempt's recording, recovered: {}\n", res.lost.join("; "));
+                s += &format!(
+                    "    a killed attempt's recording, recovered: {}\n",
+                    res.lost.join("; ")
+                );
             }
         }
     }

@@ -8,8 +8,9 @@
 //! [`crate::record::recover`] and the loss written down), runs
 //! `granlab run PROCEDURE --set ... --threads N -o recordings/ID.mcap` as a child process,
 //! and writes `results/ID.json` from its exit code and its last line
-//! (`... state_hash=H result=R reason="..."`). A stop (Ctrl-C, SIGTERM of a cancelled task)
-//! is passed on to the child as SIGINT, which makes `granlab run` finish its recording.
+//! (`... state_hash=H result=R reason="..."`). A stop (Ctrl-C) is passed on to the child
+//! as SIGINT, which makes `granlab run` finish its recording (a Slurm task's child gets
+//! `scancel`'s signal from Slurm itself).
 
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::Path;
@@ -29,6 +30,10 @@ pub struct TaskOptions {
     pub exe: std::path::PathBuf,
     /// Where it runs, for the result: `local`, `slurm 12_3`.
     pub engine: String,
+    /// Pass a stop on to the run (SIGINT). Not under Slurm: `scancel` signals every
+    /// process of the task itself, and a second signal would make `granlab run` exit
+    /// without finishing its recording.
+    pub forward_stop: bool,
 }
 
 /// The host's name (from `/proc`, `HOSTNAME`, else empty).
@@ -62,7 +67,13 @@ pub fn salvage(layout: &Layout, id: &str) -> Vec<String> {
         Ok(report) => format!("{report}"),
         Err(e) => format!("{} could not be recovered: {e}", path.display()),
     };
-    let mut lines: Vec<String> = text.lines().map(|l| l.trim_end().to_string()).collect();
+    // The summary lines (what was kept up to when, what was lost); the messages kept per
+    // topic are in the loss file.
+    let mut lines: Vec<String> = text
+        .lines()
+        .map(|l| l.trim().to_string())
+        .filter(|l| !l.is_empty() && !l.starts_with('/'))
+        .collect();
     if lines.is_empty() {
         lines.push(format!("{} recovered", path.display()));
     }
@@ -71,7 +82,7 @@ pub fn salvage(layout: &Layout, id: &str) -> Vec<String> {
         .append(true)
         .open(layout.loss(id))
     {
-        let _ = writeln!(f, "{}", lines.join("\n"));
+        let _ = writeln!(f, "{}", text.trim_end());
     }
     let _ = std::fs::remove_file(&path);
     lines
@@ -162,7 +173,9 @@ pub fn execute(
     match log.try_lock() {
         Ok(()) => {}
         Err(std::fs::TryLockError::WouldBlock) => {
-            return Err(CampaignError::Busy { id: spec.id.clone() })
+            return Err(CampaignError::Busy {
+                id: spec.id.clone(),
+            })
         }
         Err(std::fs::TryLockError::Error(e)) => return Err(CampaignError::io(&log_path, e)),
     }
@@ -195,8 +208,12 @@ pub fn execute(
         spec.threads,
         recording.display()
     );
-    let out = log.try_clone().map_err(|e| CampaignError::io(&log_path, e))?;
-    let err = log.try_clone().map_err(|e| CampaignError::io(&log_path, e))?;
+    let out = log
+        .try_clone()
+        .map_err(|e| CampaignError::io(&log_path, e))?;
+    let err = log
+        .try_clone()
+        .map_err(|e| CampaignError::io(&log_path, e))?;
     cmd.stdin(Stdio::null()).stdout(out).stderr(err);
     // Its own process group: a Ctrl-C on the terminal reaches the campaign alone, which
     // passes on one stop (a second SIGINT would make `granlab run` exit unfinished).
@@ -215,8 +232,13 @@ pub fn execute(
         Ok(c) => c,
         Err(e) => {
             result.status = Some(Status::Io);
-            result.reason = Some(format!("{} could not be started: {e}", options.exe.display()));
-            result.write(layout).map_err(|e| CampaignError::io(&layout.result(&spec.id), e))?;
+            result.reason = Some(format!(
+                "{} could not be started: {e}",
+                options.exe.display()
+            ));
+            result
+                .write(layout)
+                .map_err(|e| CampaignError::io(&layout.result(&spec.id), e))?;
             return Ok(result);
         }
     };
@@ -229,7 +251,9 @@ pub fn execute(
         }
         if stop.load(Ordering::Relaxed) && !stopped {
             stopped = true;
-            signal(child.id(), "INT");
+            if options.forward_stop {
+                signal(child.id(), "INT");
+            }
         }
         std::thread::sleep(Duration::from_millis(50));
     };
@@ -297,9 +321,15 @@ pub fn execute(
         spec.id,
         result.status.map_or("?", Status::word),
         result.wall_s,
-        result.reason.as_ref().map(|r| format!(": {r}")).unwrap_or_default()
+        result
+            .reason
+            .as_ref()
+            .map(|r| format!(": {r}"))
+            .unwrap_or_default()
     );
-    result.write(layout).map_err(|e| CampaignError::io(&layout.result(&spec.id), e))?;
+    result
+        .write(layout)
+        .map_err(|e| CampaignError::io(&layout.result(&spec.id), e))?;
     Ok(result)
 }
 

@@ -13,7 +13,9 @@ use std::time::Duration;
 use clap::{Args, Subcommand};
 
 use super::Failure;
-use crate::campaign::{self, plan::ResourceFlags, slurm::SlurmOptions, CampaignError, Engine, Layout};
+use crate::campaign::{
+    self, plan::ResourceFlags, slurm::SlurmOptions, CampaignError, Engine, Layout,
+};
 
 /// Arguments of `granlab campaign`.
 #[derive(Debug, Args)]
@@ -141,9 +143,17 @@ pub fn run(args: &CampaignArgs) -> Result<(), Failure> {
         return Err(Failure::Input("a campaign file is needed".into()));
     };
     if !(args.poll > 0.0 && args.poll <= 3600.0) {
-        return Err(Failure::Input(format!("--poll {}: seconds from above 0 to 3600", args.poll)));
+        return Err(Failure::Input(format!(
+            "--poll {}: seconds from above 0 to 3600",
+            args.poll
+        )));
     }
-    for (flag, v) in [("--jobs", args.jobs), ("--threads", args.threads), ("--cpus", args.cpus), ("--max-tasks", args.max_tasks)] {
+    for (flag, v) in [
+        ("--jobs", args.jobs),
+        ("--threads", args.threads),
+        ("--cpus", args.cpus),
+        ("--max-tasks", args.max_tasks),
+    ] {
         if v == Some(0) {
             return Err(Failure::Input(format!("{flag} must be at least 1")));
         }

@@ -30,7 +30,10 @@ fn a_campaign_runs_resumes_and_reports() {
             .last()
             .unwrap();
         assert_eq!(fin["name"], "final", "{fin}");
-        assert_eq!(fin["values"]["state_hash"], r["result"]["state_hash"], "{fin}");
+        assert_eq!(
+            fin["values"]["state_hash"], r["result"]["state_hash"],
+            "{fin}"
+        );
         assert!(out.join(format!("logs/{id}.log")).is_file());
     }
     assert_eq!(m["reports"]["shapes"], "ok", "{m}");
@@ -46,7 +49,12 @@ fn a_campaign_runs_resumes_and_reports() {
     // One more seed: only the new runs are made.
     let more = SMALL.replace("to = 2", "to = 3");
     let file = write(&dir, "small.toml", &more);
-    let (code, stdout, err) = campaign(&[file.to_str().unwrap(), "-o", out.to_str().unwrap(), "--no-reports"]);
+    let (code, stdout, err) = campaign(&[
+        file.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--no-reports",
+    ]);
     assert_eq!(code, 0, "{stdout}{err}");
     assert!(stdout.contains("runs=6 ran=2 kept=4 ok=6"), "{stdout}");
 }
@@ -62,13 +70,19 @@ fn a_failed_run_is_recorded_with_its_reason_and_the_campaign_goes_on() {
     let out = dir.file("out");
     let (code, stdout, err) = campaign(&[file.to_str().unwrap(), "-o", out.to_str().unwrap()]);
     assert_eq!(code, 1, "{stdout}{err}");
-    assert!(err.contains("1 of 2 runs did not finish (s-failtrue-"), "{err}");
+    assert!(
+        err.contains("1 of 2 runs did not finish (s-failtrue-"),
+        "{err}"
+    );
     let m = manifest(&out);
     let runs = m["runs"].as_array().unwrap();
     assert_eq!(runs[0]["status"], "error", "{m}");
     assert_eq!(runs[0]["result"]["exit_code"], 1, "{m}");
     assert!(
-        runs[0]["result"]["reason"].as_str().unwrap().ends_with("steady.rhai:13:5: asked to fail"),
+        runs[0]["result"]["reason"]
+            .as_str()
+            .unwrap()
+            .ends_with("steady.rhai:13:5: asked to fail"),
         "{m}"
     );
     assert_eq!(runs[1]["status"], "ok", "{m}");
@@ -117,7 +131,10 @@ fn a_run_killed_mid_way_is_recovered_and_made_again() {
     let start = Instant::now();
     let recordings = out.join("recordings");
     let rec = loop {
-        assert!(start.elapsed() < Duration::from_secs(60), "the run did not start");
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "the run did not start"
+        );
         std::thread::sleep(Duration::from_millis(100));
         let found = std::fs::read_dir(&recordings)
             .ok()
@@ -137,7 +154,10 @@ fn a_run_killed_mid_way_is_recovered_and_made_again() {
     child.wait().unwrap();
     let runs = processes_with(out.to_str().unwrap());
     assert_eq!(runs.len(), 1, "{runs:?}");
-    Command::new("kill").args(["-KILL", &runs[0].to_string()]).status().unwrap();
+    Command::new("kill")
+        .args(["-KILL", &runs[0].to_string()])
+        .status()
+        .unwrap();
     // Its files are closed once it is gone: the log's lock with them.
     let t = Instant::now();
     let status = loop {
@@ -149,7 +169,10 @@ fn a_run_killed_mid_way_is_recovered_and_made_again() {
         std::thread::sleep(Duration::from_millis(100));
     };
     assert!(status.contains("1 runs: 1 truncated"), "{status}");
-    assert!(granlab::record::info(&rec).is_err(), "the recording should be truncated");
+    assert!(
+        granlab::record::info(&rec).is_err(),
+        "the recording should be truncated"
+    );
     // The next start recovers what was recorded, says what was lost, and makes the run again.
     let (code, stdout, err) = campaign(&[file.to_str().unwrap(), "-o", out.to_str().unwrap()]);
     assert_eq!(code, 0, "{stdout}{err}");
@@ -160,7 +183,10 @@ fn a_run_killed_mid_way_is_recovered_and_made_again() {
     let lost = r["result"]["lost"].as_array().unwrap();
     let lost: Vec<&str> = lost.iter().map(|l| l.as_str().unwrap()).collect();
     assert!(lost.iter().any(|l| l.starts_with("recovered ")), "{lost:?}");
-    assert!(lost.iter().any(|l| l.contains("complete up to log time")), "{lost:?}");
+    assert!(
+        lost.iter().any(|l| l.contains("complete up to log time")),
+        "{lost:?}"
+    );
     let id = r["id"].as_str().unwrap();
     let recovered = out.join(format!("logs/{id}.recovered-1.mcap"));
     let info = granlab::record::info(&recovered).unwrap();
@@ -177,12 +203,18 @@ fn a_bad_campaign_file_is_refused_with_file_line_and_key() {
         "bad.toml",
         "[[study]]\nprocedure = \"pull\"\ngrid = { eps0 = [0.01, 2] }\n",
     );
-    let (code, _, err) = campaign(&[file.to_str().unwrap(), "-o", dir.file("out").to_str().unwrap()]);
+    let (code, _, err) = campaign(&[
+        file.to_str().unwrap(),
+        "-o",
+        dir.file("out").to_str().unwrap(),
+    ]);
     assert_eq!(code, 2, "{err}");
     let name = file.display().to_string();
     let msg = err.trim();
     assert!(
-        msg.starts_with(&format!("granlab: {name}:3:17: study[0].grid.eps0 = [0.01, 2]: ")),
+        msg.starts_with(&format!(
+            "granlab: {name}:3:17: study[0].grid.eps0 = [0.01, 2]: "
+        )),
         "{msg}"
     );
     assert!(
