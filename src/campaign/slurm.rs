@@ -302,7 +302,12 @@ pub fn collect(layout: &Layout, job: &Job, states: &BTreeMap<usize, String>) -> 
         match RunResult::read(layout, id) {
             Some(r) if r.engine == word => out.push(r),
             previous => {
+                // Made meanwhile by another start (or running there now): left as it is.
                 if busy(layout, id) {
+                    continue;
+                }
+                if let Some(r) = super::manifest::done(layout, id) {
+                    out.push(r);
                     continue;
                 }
                 let state = states.get(&k).map_or("unknown to Slurm", String::as_str);
