@@ -327,7 +327,11 @@ fn sigkill_while_serving_leaves_a_recording_the_default_reader_reads() {
     assert!(report["ok"] == true && read > 0, "{report}");
     for mode in ["default_stream", "seeking"] {
         assert_eq!(report[mode]["ok"], true, "{mode}: {report}");
-        assert_eq!(report[mode]["message_count"].as_u64(), Some(read), "{mode}: {report}");
+        assert_eq!(
+            report[mode]["message_count"].as_u64(),
+            Some(read),
+            "{mode}: {report}"
+        );
     }
     assert!(count(&report, "/dem/stats") > 0, "{report}");
     let whole = scratch.path("recovered.mcap");
@@ -340,7 +344,11 @@ fn sigkill_while_serving_leaves_a_recording_the_default_reader_reads() {
     let said = String::from_utf8_lossy(&out.stdout);
     assert!(said.contains("lost"), "{said}");
     let whole_report = check_whole(&python, &whole);
-    assert_eq!(whole_report["message_count"].as_u64(), Some(read), "{whole_report}");
+    assert_eq!(
+        whole_report["message_count"].as_u64(),
+        Some(read),
+        "{whole_report}"
+    );
 }
 
 #[test]
