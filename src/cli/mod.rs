@@ -152,7 +152,7 @@ pub(crate) fn stop_on_ctrl_c() -> std::sync::Arc<std::sync::atomic::AtomicBool> 
         };
         rt.block_on(async {
             let first = end_signal().await;
-            eprintln!("granlab: {first}: stopping and finishing the recording");
+            eprintln!("granlab: {first}: stopping (a second signal ends it at once)");
             flag.store(true, Ordering::Relaxed);
             let again = end_signal().await;
             eprintln!("granlab: {again} again; exiting without finishing");
