@@ -280,6 +280,19 @@ pub fn execute(
             Some("stopped by the user (the campaign was stopped)".to_string()),
         ),
         Some(0) => (Status::Ok, None),
+        // A signal (scancel's SIGTERM, a Ctrl-C) stopped the run, which finished its
+        // recording: not the procedure's failure; the next campaign makes it again.
+        Some(_)
+            if line
+                .as_ref()
+                .and_then(|l| l.reason.as_deref())
+                .is_some_and(|r| r.starts_with("stopped by the user")) =>
+        {
+            (
+                Status::Stopped,
+                line.as_ref().and_then(|l| l.reason.clone()),
+            )
+        }
         Some(c) => (
             Status::of_exit(c),
             line.as_ref()

@@ -187,7 +187,8 @@ fn a_cancelled_task_is_recovered_and_made_again() {
     assert_eq!(child.wait().unwrap().code(), Some(1));
     let m = manifest(&out);
     let r = &m["runs"][0];
-    // Killed by Slurm (or, where `granlab run` takes SIGTERM as a stop, stopped).
+    // Stopped: `granlab run` takes scancel's SIGTERM as a stop and finishes its recording
+    // (killed, should Slurm's SIGKILL come first).
     assert!(
         ["killed", "stopped"].contains(&r["status"].as_str().unwrap()),
         "{m}"
