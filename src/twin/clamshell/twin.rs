@@ -462,6 +462,33 @@ impl Clamshell {
         }
     }
 
+    /// Stops the halves where they are at `now` and any pour (its state then `after`):
+    /// what stopped, in words ("the halves stop (OPEN)", "the stream stops after N
+    /// particles"), and whether a pour was running.
+    fn stop_all(&mut self, now: Real, after: PourState) -> (Vec<String>, bool) {
+        let mut stopped = Vec::new();
+        if let Some(m) = self.moving.take() {
+            self.opening = m.at(now).0;
+            self.halves_dirty = true;
+            self.mould = if self.opening > 0.0 {
+                MouldState::Open
+            } else {
+                MouldState::Closed
+            };
+            stopped.push(format!("the halves stop ({})", self.mould.keyword()));
+        }
+        let pour = self.pour_busy();
+        if pour {
+            if let Some(s) = self.streaming.take() {
+                stopped.push(format!("the stream stops after {} particles", s.placed));
+            }
+            self.order = None;
+            self.settling = None;
+            self.pour = after;
+        }
+        (stopped, pour)
+    }
+
     fn query(&self, id: &str) -> Result<String, ErrorEntry> {
         Ok(match id {
             "mould.state" => self.mould.keyword().to_string(),
@@ -654,27 +681,8 @@ impl Twin for Clamshell {
 
     fn reset(&mut self, now: Real) {
         self.power_on_settings();
-        if let Some(m) = self.moving.take() {
-            self.opening = m.at(now).0;
-            self.halves_dirty = true;
-            self.mould = if self.opening > 0.0 {
-                MouldState::Open
-            } else {
-                MouldState::Closed
-            };
-            let state = self.mould.keyword();
-            self.event(now, format!("*RST: the halves stop ({state})"));
-        }
-        if self.pour_busy() {
-            if let Some(s) = self.streaming.take() {
-                self.event(
-                    now,
-                    format!("*RST: the stream stops after {} particles", s.placed),
-                );
-            }
-            self.order = None;
-            self.settling = None;
-            self.pour = PourState::Idle;
+        for what in self.stop_all(now, PourState::Idle).0 {
+            self.event(now, format!("*RST: {what}"));
         }
     }
 
@@ -721,25 +729,10 @@ impl Twin for Clamshell {
     }
 
     fn interlock(&mut self, world: &World, now: Real, cause: &str) {
-        let mut stopped = Vec::new();
-        if let Some(m) = self.moving.take() {
-            self.opening = m.at(now).0;
-            self.halves_dirty = true;
-            self.mould = if self.opening > 0.0 {
-                MouldState::Open
-            } else {
-                MouldState::Closed
-            };
-            stopped.push(format!("the halves stop ({})", self.mould.keyword()));
-        }
-        if self.pour_busy() {
-            match self.streaming.take() {
-                Some(s) => stopped.push(format!("the stream stops after {} particles", s.placed)),
-                None => stopped.push("the pour stops".to_string()),
-            }
-            self.order = None;
-            self.settling = None;
-            self.pour = PourState::Aborted;
+        let (mut stopped, pour) = self.stop_all(now, PourState::Aborted);
+        if pour && !stopped.iter().any(|s| s.contains("stream")) {
+            // A cloud that was settling.
+            stopped.push("the pour stops".to_string());
         }
         self.bodies = world.bodies.len();
         self.fill = self.fill_height(world);
