@@ -1,8 +1,11 @@
-"""Tabulates and plots the stand map from the recordings of scripts/stand-map.sh.
+"""Tabulates and plots the stand map from the recordings of scripts/stand-map.sh, or of
+the campaign campaigns/stand-map.toml.
 
     python3 scripts/stand_map.py OUT_DIR TABLE.md PLOT.png
 
-For every OUT_DIR/NAME.mcap: the procedure's marks (pour: shape and count; prestrain: the
+OUT_DIR is the script's folder (NAME.mcap and NAME.log side by side) or the campaign's
+(its manifest.json names the runs: recordings/ID.mcap, logs/ID.log). For every recording:
+the procedure's marks (pour: shape and count; prestrain: the
 pre-strain; unmould: particles lost, particles beyond the mould's radius, whether the column
 stood, how far the platen came down to re-seat) read with the official `mcap` reader, and
 from NAME.log the run's last line (wall time, result). Writes the table between the markers
@@ -38,16 +41,31 @@ def last_line(log):
     return dict(re.findall(r"(\w+)=(\S+)", lines[-1]))
 
 
+def recordings(out):
+    """(recording, log) of every run in OUT_DIR: a campaign's, in its manifest's order, or
+    the script's, by name."""
+    out = pathlib.Path(out)
+    manifest = out / "manifest.json"
+    if manifest.exists():
+        for run in json.loads(manifest.read_text())["runs"]:
+            rec = out / "recordings" / f"{run['id']}.mcap"
+            if rec.exists():
+                yield rec, out / "logs" / f"{run['id']}.log"
+        return
+    for path in sorted(out.glob("*.mcap")):
+        yield path, path.with_suffix(".log")
+
+
 def main(out, table, plot):
     rows = []
-    for path in sorted(pathlib.Path(out).glob("*.mcap")):
+    for path, log in recordings(out):
         try:
             m = marks(path)
         except Exception as e:  # a damaged recording: say so, keep the others
             print(f"{path}: not readable ({e}); run `granlab recover` on it", file=sys.stderr)
             continue
         pour, un = m.get("pour", {}), m.get("unmould")
-        end = last_line(path.with_suffix(".log"))
+        end = last_line(log)
         count = int(pour.get("count", 0))
         row = {
             "run": path.stem,
