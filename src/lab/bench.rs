@@ -135,7 +135,7 @@ impl Pending {
     fn released(&self) -> bool {
         self.watch
             .as_ref()
-            .is_some_and(|(w, clears)| w.gone() || w.clears() > *clears)
+            .is_some_and(|(w, clears)| w.released_since(*clears))
     }
 }
 

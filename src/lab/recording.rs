@@ -77,6 +77,36 @@ pub fn run_info(bench: &Bench, extra: &[(&str, String)]) -> RunInfo {
     }
 }
 
+/// A rate in simulation time, for what is recorded periodically (`/dem/stats`, snapshots):
+/// due at the start, then every `1 / rate`; never for a rate of 0.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Every {
+    period: Real,
+    next: Real,
+}
+
+impl Every {
+    /// `rate` [Hz of simulation time] from `t0` [s].
+    pub fn new(rate: Real, t0: Real) -> Every {
+        Every {
+            period: if rate > 0.0 { 1.0 / rate } else { 0.0 },
+            next: t0,
+        }
+    }
+
+    /// Whether a point of the grid fell due by `t` [s] (to within `half` a step); if so,
+    /// the grid moves past every point up to `t`.
+    pub fn due(&mut self, t: Real, half: Real) -> bool {
+        if self.period <= 0.0 || t + half < self.next {
+            return false;
+        }
+        while self.next <= t + half {
+            self.next += self.period;
+        }
+        true
+    }
+}
+
 /// Opens a recording of `bench`.
 pub fn create(
     bench: &Bench,

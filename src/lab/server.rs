@@ -46,6 +46,7 @@ use crate::protocol::telemetry::{serve_viewers, TelemetryFormat};
 use crate::record::{LogLevel, RecordError, RecordOptions, Recorder};
 
 use super::bench::{Bench, BenchObserver, InstrumentId, RequestId};
+use super::recording::Every;
 
 /// How simulation time relates to the wall clock.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -456,9 +457,8 @@ fn run_bench(
         Pace::Factor(f) => Some(f),
         Pace::Free => None,
     };
-    let period = |rate: Real| (rate > 0.0).then(|| 1.0 / rate);
-    let (stats_every, snapshot_every) = (period(options.stats_rate), period(options.snapshot_rate));
-    let (mut next_stats, mut next_snapshot) = (t0, t0);
+    let mut stats = Every::new(options.stats_rate, t0);
+    let mut snapshots = Every::new(options.snapshot_rate, t0);
     let mut interlocks = 0u64;
     let mut failing = 0u32;
     loop {
@@ -528,23 +528,12 @@ fn run_bench(
             }
         }
         if let Some(r) = publisher.recorder.as_ref() {
-            let t = bench.time();
-            let half = 0.5 * bench.world.dt();
-            if let Some(every) = stats_every {
-                if t + half >= next_stats {
-                    r.stats(t, &super::recording::stats(&bench.world));
-                    while next_stats <= t + half {
-                        next_stats += every;
-                    }
-                }
+            let (t, half) = (bench.time(), 0.5 * bench.world.dt());
+            if stats.due(t, half) {
+                r.stats(t, &super::recording::stats(&bench.world));
             }
-            if let Some(every) = snapshot_every {
-                if t + half >= next_snapshot {
-                    r.snapshot(t, &super::recording::snapshot(&bench.world));
-                    while next_snapshot <= t + half {
-                        next_snapshot += every;
-                    }
-                }
+            if snapshots.due(t, half) {
+                r.snapshot(t, &super::recording::snapshot(&bench.world));
             }
         }
         let sim = bench.time() - t0;

@@ -581,12 +581,12 @@ pub fn run(
             pos.line().unwrap_or(0) as u32,
         );
     });
-    if let Some(budget) = options.max_wall {
-        session.borrow_mut().deadline = Some((started + budget, budget));
-    }
+    // The wall-time budget is checked between script operations here and between control
+    // ticks by the session (a long `wait` takes no script operations).
+    let deadline = options.max_wall.map(|budget| (started + budget, budget));
+    session.borrow_mut().deadline = deadline;
     engine.set_max_operations(options.max_operations);
     let stop = options.stop.clone();
-    let deadline = options.max_wall.map(|budget| (started + budget, budget));
     let operations = Rc::new(std::cell::Cell::new(0u64));
     let counted = operations.clone();
     engine.on_progress(move |ops| {
@@ -622,9 +622,7 @@ pub fn run(
         .ok()
         .expect("the engine that held the session is gone")
         .into_inner();
-    let mut outcome = finish(session, result.err(), started)?;
-    outcome.operations = operations.get();
-    Ok(outcome)
+    finish(session, result.err(), started, operations.get())
 }
 
 /// Says what Rhai's "Too many operations" means here: the procedure's budget.
@@ -656,6 +654,7 @@ fn finish(
     mut session: Session,
     error: Option<ProcedureError>,
     started: Instant,
+    operations: u64,
 ) -> Result<RunOutcome, ProcedureError> {
     let error = match (session.halt.take(), error) {
         (Some(Halt::BlowUp(e)), _) => Some(ProcedureError::Guard(format!(
@@ -726,7 +725,7 @@ fn finish(
         error,
         specimen,
         log,
-        operations: 0,
+        operations,
         state_hash,
     })
 }

@@ -9,7 +9,7 @@ use std::time::Instant;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::lab::bench::{Bench, BenchObserver, Completion, InstrumentId, RequestId};
-use crate::lab::recording::{snapshot, stats};
+use crate::lab::recording::{snapshot, stats, Every};
 use crate::math::Real;
 use crate::record::{LogLevel, Recorder, StatsRecord};
 use crate::twin::TwinEvent;
@@ -228,11 +228,9 @@ pub(crate) struct Session {
     pub(crate) bench: Bench,
     pub(crate) observer: Observer,
     /// Period of `/dem/stats` [s] (0: off).
-    pub(crate) stats_every: Real,
-    next_stats: Real,
+    stats: Every,
     /// Period of DEM snapshots [s] (0: only those the script asks for).
-    pub(crate) snapshot_every: Real,
-    next_snapshot: Real,
+    snapshots: Every,
     /// The statistics written while the world rests, the rest they were taken in: a
     /// resting world's particles and contacts do not change, so they are written again
     /// (at the new time) instead of taken anew; likewise one periodic snapshot per rest.
@@ -268,17 +266,14 @@ impl Session {
     ) -> Session {
         let n = bench.names().len();
         let now = bench.time();
-        let period = |rate: Real| if rate > 0.0 { 1.0 / rate } else { 0.0 };
         Session {
             bench,
             observer: Observer {
                 recorder,
                 latest: vec![None; n],
             },
-            stats_every: period(stats_rate),
-            next_stats: now,
-            snapshot_every: period(snapshot_rate),
-            next_snapshot: now,
+            stats: Every::new(stats_rate, now),
+            snapshots: Every::new(snapshot_rate, now),
             rest_stats: None,
             rest_snapshot: None,
             progress,
@@ -319,22 +314,16 @@ impl Session {
             .map_err(|e| Halt::BlowUp(e.to_string()))?;
         let t = self.bench.time();
         let half = 0.5 * self.bench.world.dt();
-        if self.stats_every > 0.0 && t + half >= self.next_stats {
+        if self.stats.due(t, half) {
             self.write_stats();
-            while self.next_stats <= t + half {
-                self.next_stats += self.stats_every;
-            }
         }
-        if self.snapshot_every > 0.0 && t + half >= self.next_snapshot {
+        if self.snapshots.due(t, half) {
             let rest = self.bench.rest();
             let rest = rest.resting().then_some(rest.rests);
             if rest.is_none() || rest != self.rest_snapshot {
                 self.write_snapshot();
             }
             self.rest_snapshot = rest;
-            while self.next_snapshot <= t + half {
-                self.next_snapshot += self.snapshot_every;
-            }
         }
         let stepped = self.bench.stepped_time();
         self.progress.update(t, stepped, false);

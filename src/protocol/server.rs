@@ -72,6 +72,12 @@ impl ConnectionWatch {
     pub fn clears(&self) -> u64 {
         self.clears.load(Ordering::Acquire)
     }
+
+    /// Whether a line sent when [`ConnectionWatch::clears`] was `clears` is to be let go:
+    /// the client has gone, or cleared the device since.
+    pub fn released_since(&self, clears: u64) -> bool {
+        self.gone() || self.clears() > clears
+    }
 }
 
 /// One received line (or framing error) for the device, with the way back.
@@ -98,7 +104,7 @@ impl DeviceRequest {
     /// Whether the client has gone or cleared the device since the line was sent: a line
     /// held for it should be let go.
     pub fn released(&self) -> bool {
-        self.watch.gone() || self.watch.clears() > self.clears
+        self.watch.released_since(self.clears)
     }
 }
 

@@ -255,16 +255,17 @@ impl Device {
         }
     }
 
+    /// At a control tick, for the front panel alone: [`Device::poll`], then
     /// [`Device::resume_for`] the front panel.
     pub fn resume(&mut self, now: Real) -> Option<Option<String>> {
+        self.poll();
         self.resume_for(PANEL, now)
     }
 
-    /// At a control tick: continues `client`'s held line if the operation it waits for is
-    /// done. `Some(reply)` when the line finished (the reply line, if any); `None` while
-    /// still held or when nothing was held.
+    /// At a control tick (after [`Device::poll`]): continues `client`'s held line if the
+    /// operation it waits for is done. `Some(reply)` when the line finished (the reply line,
+    /// if any); `None` while still held or when nothing was held.
     pub fn resume_for(&mut self, client: Client, now: Real) -> Option<Option<String>> {
-        self.poll();
         if !self.held.contains_key(&client) || self.twin.busy() {
             return None;
         }

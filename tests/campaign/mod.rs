@@ -17,12 +17,8 @@ mod slurm;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+pub use crate::procedure::granlab;
 pub use crate::record::TempDir;
-
-/// The `granlab` binary.
-pub fn granlab() -> PathBuf {
-    PathBuf::from(env!("CARGO_BIN_EXE_granlab"))
-}
 
 /// The steady fixture procedure (no particles; `seconds` of talking to the Instron, or
 /// `fail = true`), as an absolute path.

@@ -27,35 +27,11 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-const GRANLAB: &str = env!("CARGO_BIN_EXE_granlab");
+use crate::procedure::granlab;
+use crate::record::{check_stream, TempDir};
 
 fn scripts() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/clients")
-}
-
-/// A scratch directory of this test, removed when it passes.
-struct Scratch(PathBuf);
-
-impl Scratch {
-    fn new(name: &str) -> Scratch {
-        let dir =
-            std::env::temp_dir().join(format!("granlab-faults-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        Scratch(dir)
-    }
-
-    fn path(&self, file: &str) -> PathBuf {
-        self.0.join(file)
-    }
-}
-
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        if !std::thread::panicking() {
-            let _ = std::fs::remove_dir_all(&self.0);
-        }
-    }
 }
 
 /// The Python with the clients, or `None` when the test is to be skipped.
@@ -81,10 +57,11 @@ struct Served {
 impl Served {
     /// Starts `granlab serve --rig small` on free ports, with `extra` arguments (`--pace
     /// free` unless they set a pace), under `prefix` (e.g. `prlimit --nofile=64:64`).
-    fn start(scratch: &Scratch, prefix: &[&str], extra: &[&str]) -> Served {
-        let stderr = scratch.path("serve.stderr");
+    fn start(scratch: &TempDir, prefix: &[&str], extra: &[&str]) -> Served {
+        let stderr = scratch.file("serve.stderr");
         let mut args: Vec<&str> = prefix.to_vec();
-        args.push(GRANLAB);
+        let exe = granlab();
+        args.push(exe.to_str().unwrap());
         args.extend([
             "serve",
             "--rig",
@@ -186,21 +163,12 @@ fn wait_for(child: &mut Child, limit: Duration) -> Option<i32> {
     }
 }
 
-/// The official reader over a whole file (`check_mcap.py`): seeking with CRCs, linear.
-fn check_whole(python: &Path, file: &Path) -> serde_json::Value {
-    let out = Command::new(python)
-        .arg(scripts().join("check_mcap.py"))
-        .arg(file)
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "check_mcap.py {}: {text}{}",
-        file.display(),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_str(text.trim()).unwrap()
+/// Both independent readers over a whole file (`check_mcap.py`: seeking with CRCs and
+/// linear; `walk_mcap.py`): the official reader's verdict.
+fn check_whole(file: &Path) -> serde_json::Value {
+    crate::record::check_whole(file)
+        .0
+        .expect("the official reader, which these tests need")
 }
 
 fn count(report: &serde_json::Value, topic: &str) -> u64 {
@@ -210,15 +178,15 @@ fn count(report: &serde_json::Value, topic: &str) -> u64 {
 #[test]
 fn commands_that_would_crash_the_lab_are_refused_or_interlocked() {
     let Some(python) = python() else { return };
-    let scratch = Scratch::new("commands");
-    let recording = scratch.path("serve.mcap");
+    let scratch = TempDir::new("faults-commands");
+    let recording = scratch.file("serve.mcap");
     let served = Served::start(&scratch, &[], &["--record", recording.to_str().unwrap()]);
     served.client(&python, "commands");
     let (code, stderr) = served.signal("TERM");
     assert_eq!(code, Some(0), "serve ends cleanly on SIGTERM:\n{stderr}");
     assert!(stderr.contains("SIGTERM"), "{stderr}");
     assert!(stderr.contains("interlock"), "{stderr}");
-    let report = check_whole(&python, &recording);
+    let report = check_whole(&recording);
     for topic in [
         "/dem/stats",
         "/dem/bodies",
@@ -263,7 +231,7 @@ fn commands_that_would_crash_the_lab_are_refused_or_interlocked() {
     // `granlab validate --json` into a pipe whose reader has gone: no panic.
     let (reader, writer) = std::io::pipe().unwrap();
     drop(reader);
-    let out = Command::new(GRANLAB)
+    let out = Command::new(granlab())
         .args(["validate", recording.to_str().unwrap(), "--json"])
         .stdout(writer)
         .stderr(Stdio::piped())
@@ -277,7 +245,7 @@ fn commands_that_would_crash_the_lab_are_refused_or_interlocked() {
 #[test]
 fn opc_holds_only_its_client_and_device_clear_or_hang_up_release_it() {
     let Some(python) = python() else { return };
-    let scratch = Scratch::new("opc");
+    let scratch = TempDir::new("faults-opc");
     let served = Served::start(&scratch, &[], &[]);
     served.client(&python, "opc");
     let (code, stderr) = served.signal("TERM");
@@ -287,7 +255,7 @@ fn opc_holds_only_its_client_and_device_clear_or_hang_up_release_it() {
 #[test]
 fn a_port_survives_running_out_of_file_descriptors() {
     let Some(python) = python() else { return };
-    let scratch = Scratch::new("fds");
+    let scratch = TempDir::new("faults-fds");
     let served = Served::start(&scratch, &["prlimit", "--nofile=64:64", "--"], &[]);
     let out = served.client(&python, "fds");
     let (code, stderr) = served.signal("TERM");
@@ -304,9 +272,11 @@ fn a_port_survives_running_out_of_file_descriptors() {
 
 #[test]
 fn sigkill_while_serving_leaves_a_recording_the_default_reader_reads() {
-    let Some(python) = python() else { return };
-    let scratch = Scratch::new("kill");
-    let recording = scratch.path("killed.mcap");
+    if python().is_none() {
+        return;
+    }
+    let scratch = TempDir::new("faults-kill");
+    let recording = scratch.file("killed.mcap");
     let served = Served::start(&scratch, &[], &["--record", recording.to_str().unwrap()]);
     // Let it record a few flushes (one a second), then kill it.
     std::thread::sleep(Duration::from_millis(3500));
@@ -314,15 +284,7 @@ fn sigkill_while_serving_leaves_a_recording_the_default_reader_reads() {
     assert_eq!(code, None, "killed by the signal");
     // Every mode of the official reader: the streaming reader with CRCs, and
     // `make_reader(f).iter_messages()` with its defaults on a pipe and on the file.
-    let out = Command::new(&python)
-        .arg(scripts().join("check_mcap.py"))
-        .arg("--stream")
-        .arg(&recording)
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
-    let report: serde_json::Value = serde_json::from_str(text.trim())
-        .unwrap_or_else(|e| panic!("{e}: {text}{}", String::from_utf8_lossy(&out.stderr)));
+    let report = check_stream(&recording).expect("the official reader");
     let read = report["message_count"].as_u64().unwrap_or(0);
     assert!(report["ok"] == true && read > 0, "{report}");
     for mode in ["default_stream", "seeking"] {
@@ -334,16 +296,16 @@ fn sigkill_while_serving_leaves_a_recording_the_default_reader_reads() {
         );
     }
     assert!(count(&report, "/dem/stats") > 0, "{report}");
-    let whole = scratch.path("recovered.mcap");
+    let whole = scratch.file("recovered.mcap");
     // `recover` makes it whole, saying what the kill lost (the summary; exit code 1).
-    let out = Command::new(GRANLAB)
+    let out = Command::new(granlab())
         .args(["recover"])
         .args([&recording, &whole])
         .output()
         .unwrap();
     let said = String::from_utf8_lossy(&out.stdout);
     assert!(said.contains("lost"), "{said}");
-    let whole_report = check_whole(&python, &whole);
+    let whole_report = check_whole(&whole);
     assert_eq!(
         whole_report["message_count"].as_u64(),
         Some(read),
@@ -353,10 +315,12 @@ fn sigkill_while_serving_leaves_a_recording_the_default_reader_reads() {
 
 #[test]
 fn sigterm_ends_a_run_with_its_recording_finished() {
-    let Some(python) = python() else { return };
-    let scratch = Scratch::new("run-term");
-    let recording = scratch.path("run.mcap");
-    let mut child = Command::new(GRANLAB)
+    if python().is_none() {
+        return;
+    }
+    let scratch = TempDir::new("faults-run-term");
+    let recording = scratch.file("run.mcap");
+    let mut child = Command::new(granlab())
         .args(["run", "column", "--set", "rig=small", "-q", "-o"])
         .arg(&recording)
         .stdout(Stdio::piped())
@@ -375,19 +339,19 @@ fn sigterm_ends_a_run_with_its_recording_finished() {
         .unwrap();
     assert_ne!(code, None, "the run ended by itself, not by the signal");
     assert!(stdout.contains("stopped by the user"), "{stdout}");
-    let report = check_whole(&python, &recording);
+    let report = check_whole(&recording);
     assert!(count(&report, "/clamshell/telemetry") > 0, "{report}");
 }
 
 /// Writes a procedure file and runs it with `args`; returns (exit code, stdout + stderr).
-fn run_procedure(scratch: &Scratch, text: &str, args: &[&str]) -> (Option<i32>, String) {
-    let file = scratch.path("budget.rhai");
+fn run_procedure(scratch: &TempDir, text: &str, args: &[&str]) -> (Option<i32>, String) {
+    let file = scratch.file("budget.rhai");
     std::fs::write(&file, text).unwrap();
-    let out = Command::new(GRANLAB)
+    let out = Command::new(granlab())
         .arg("run")
         .arg(&file)
         .args(["-q", "-o"])
-        .arg(scratch.path("budget.mcap"))
+        .arg(scratch.file("budget.mcap"))
         .args(args)
         .output()
         .unwrap();
@@ -401,7 +365,7 @@ fn run_procedure(scratch: &Scratch, text: &str, args: &[&str]) -> (Option<i32>, 
 
 #[test]
 fn a_runaway_procedure_ends_on_its_budget_at_its_line() {
-    let scratch = Scratch::new("budget");
+    let scratch = TempDir::new("faults-budget");
     let start = Instant::now();
     let (code, text) = run_procedure(
         &scratch,
@@ -448,7 +412,7 @@ fn soak_serve_with_short_lived_clients() {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(60.0);
-    let scratch = Scratch::new("soak");
+    let scratch = TempDir::new("faults-soak");
     let served = Served::start(&scratch, &[], &["--pace", "realtime"]);
     let pid = served.child.id();
     // Warm up: one connection per port, so buffers and tasks exist before the baseline.

@@ -464,8 +464,8 @@ impl Clamshell {
 
     /// Stops the halves where they are at `now` and any pour (its state then `after`):
     /// what stopped, in words ("the halves stop (OPEN)", "the stream stops after N
-    /// particles"), and whether a pour was running.
-    fn stop_all(&mut self, now: Real, after: PourState) -> (Vec<String>, bool) {
+    /// particles").
+    fn stop_all(&mut self, now: Real, after: PourState) -> Vec<String> {
         let mut stopped = Vec::new();
         if let Some(m) = self.moving.take() {
             self.opening = m.at(now).0;
@@ -477,8 +477,7 @@ impl Clamshell {
             };
             stopped.push(format!("the halves stop ({})", self.mould.keyword()));
         }
-        let pour = self.pour_busy();
-        if pour {
+        if self.pour_busy() {
             if let Some(s) = self.streaming.take() {
                 stopped.push(format!("the stream stops after {} particles", s.placed));
             }
@@ -486,7 +485,7 @@ impl Clamshell {
             self.settling = None;
             self.pour = after;
         }
-        (stopped, pour)
+        stopped
     }
 
     fn query(&self, id: &str) -> Result<String, ErrorEntry> {
@@ -681,7 +680,7 @@ impl Twin for Clamshell {
 
     fn reset(&mut self, now: Real) {
         self.power_on_settings();
-        for what in self.stop_all(now, PourState::Idle).0 {
+        for what in self.stop_all(now, PourState::Idle) {
             self.event(now, format!("*RST: {what}"));
         }
     }
@@ -729,9 +728,9 @@ impl Twin for Clamshell {
     }
 
     fn interlock(&mut self, world: &World, now: Real, cause: &str) {
-        let (mut stopped, pour) = self.stop_all(now, PourState::Aborted);
-        if pour && !stopped.iter().any(|s| s.contains("stream")) {
-            // A cloud that was settling.
+        let settling_cloud = self.pour_busy() && self.streaming.is_none();
+        let mut stopped = self.stop_all(now, PourState::Aborted);
+        if settling_cloud {
             stopped.push("the pour stops".to_string());
         }
         self.bodies = world.bodies.len();
