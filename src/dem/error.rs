@@ -81,6 +81,22 @@ pub enum BlowUp {
         /// Body with the largest kinetic energy.
         body: u32,
     },
+    /// The step is too long for the bonds of a flexible particle (refused before it is
+    /// taken).
+    #[error(
+        "step {step} (t = {time:.6e} s): the step {dt:.3e} s is too long for the bonds of the \
+         flexible particles (at most {limit:.3e} s at their modulus; shorten the step)"
+    )]
+    BondStep {
+        /// Step number.
+        step: u64,
+        /// Simulation time [s].
+        time: Real,
+        /// The step [s].
+        dt: Real,
+        /// The longest step the bonds allow [s].
+        limit: Real,
+    },
 }
 
 impl BlowUp {
@@ -90,7 +106,8 @@ impl BlowUp {
             BlowUp::NonFinite { step, .. }
             | BlowUp::Overlap { step, .. }
             | BlowUp::StepDisplacement { step, .. }
-            | BlowUp::EnergyRise { step, .. } => *step,
+            | BlowUp::EnergyRise { step, .. }
+            | BlowUp::BondStep { step, .. } => *step,
         }
     }
 }

@@ -9,6 +9,7 @@
 //! - [`contact_list`]: the touching contacts of a world at one instant, with their forces;
 //! - [`wall`]: planes, disks, cylinders and mould halves with prescribed motion;
 //! - [`world`]: the state (bodies, spheres, walls, contacts, clock);
+//! - [`flex`]: flexible particles, beads held in their shape by bonds that bend;
 //! - [`neighbor`]: cell grid and Verlet list with tangential history;
 //! - [`pipeline`]: one step (velocity Verlet + symplectic rotation), in parallel,
 //!   deterministic;
@@ -20,6 +21,7 @@
 pub mod contact;
 pub mod contact_list;
 pub mod error;
+pub mod flex;
 pub(crate) mod kernel;
 pub(crate) mod lanes;
 pub mod mass;
@@ -37,6 +39,7 @@ pub mod world;
 
 pub use contact_list::{contact_list, ContactInfo, ContactPartner};
 pub use error::BlowUp;
+pub use flex::{FlexError, FlexSet};
 pub use material::{Material, MaterialId, MaterialSet, PairCoeffs};
 pub use pipeline::{EngineStats, PhaseTimes, Pipeline};
 pub use pour::{pour, settle, CylinderRegion, PourParams, SettleParams};
@@ -44,4 +47,4 @@ pub use rest::{RestParams, RestWatch};
 pub use shape::{BodyTemplate, Shape, SphereSpec};
 pub use tether::Tether;
 pub use wall::{Wall, WallId, WallMotion, WallShape};
-pub use world::{BodyId, BodyState, SphereId, TemplateId, World, WorldParams};
+pub use world::{BodyId, BodyState, ParticleRef, SphereId, TemplateId, World, WorldParams};

@@ -2,7 +2,7 @@
 //! history that lives with each listed pair.
 //!
 //! Every sphere pair closer than `r_i + r_j + skin` is listed once (`i < j`, spheres of the
-//! same body never). The list is rebuilt only when some sphere has moved more than half the
+//! same contact group never: a body's own, a flexible particle's beads). The list is rebuilt only when some sphere has moved more than half the
 //! skin since the last build, or a sphere and a wall together have closed more than the skin,
 //! so no contact can be missed between builds (the LAMMPS/LIGGGHTS `neigh_modify check yes`
 //! rule). Building bins spheres into cubic cells of edge `2 r_max + skin` with a counting
@@ -373,7 +373,7 @@ fn build_pairs(
     let cell_start = &scratch.cell_start;
     let cell_items = &scratch.cell_items;
     let radius = &spheres.radius;
-    let body = &spheres.body;
+    let group = &spheres.group;
     let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(SPHERE_CHUNK))
         .into_par_iter()
         .map(|c| {
@@ -383,7 +383,7 @@ fn build_pairs(
             let mut counts = Vec::with_capacity(s1 - s0);
             for i in s0..s1 {
                 let before = js.len();
-                let (pi, ri, bi) = (pos[i], radius[i], body[i]);
+                let (pi, ri, gi) = (pos[i], radius[i], group[i]);
                 let [cx, cy, cz] = cell_coord(&pi);
                 for z in cz.saturating_sub(1)..(cz + 2).min(nz) {
                     for y in cy.saturating_sub(1)..(cy + 2).min(ny) {
@@ -392,7 +392,7 @@ fn build_pairs(
                         let c1 = row + (cx + 1).min(nx - 1);
                         let (a, b) = (cell_start[c0] as usize, cell_start[c1 + 1] as usize);
                         for &j in &cell_items[a..b] {
-                            if j as usize <= i || body[j as usize] == bi {
+                            if j as usize <= i || group[j as usize] == gi {
                                 continue;
                             }
                             let reach = ri + radius[j as usize] + skin;

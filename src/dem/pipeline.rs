@@ -156,6 +156,8 @@ pub struct PhaseTimes {
     pub contacts: std::time::Duration,
     /// Bodies finished after the contact pass (those of a world without spheres).
     pub bodies: std::time::Duration,
+    /// The bonds of flexible particles.
+    pub bonds: std::time::Duration,
 }
 
 /// Starts a phase timer when profiling.
@@ -419,9 +421,9 @@ impl Pipeline {
         }
         let interval = world.params.energy_check_interval;
         let check = interval > 0 && world.step.is_multiple_of(interval);
-        // The energy check reads the full-step velocities, and a tether's pull is added
-        // after the pass: those steps end without the next drift.
-        let drift = more && !check && world.tethers.is_empty();
+        // The energy check reads the full-step velocities, and a tether's pull and the
+        // bonds' forces are added after the pass: those steps end without the next drift.
+        let drift = more && !check && world.tethers.is_empty() && world.flex.is_empty();
         self.forces(world, true, check, drift)?;
         self.stats.steps += 1;
         if check {
@@ -538,6 +540,28 @@ impl Pipeline {
             // spheres the slow way.
             self.sync_world(world);
         }
+        // The bonds of flexible particles, at the same positions and (half-step) velocities
+        // as the contacts; added to their beads after the pass, as the tethers' pulls are.
+        let flex = if world.flex.is_empty() {
+            None
+        } else {
+            self.sync_world(world);
+            let limit = world.flex.step_limit(&world.materials);
+            if kick && dt > limit {
+                return Err(BlowUp::BondStep {
+                    step: world.step,
+                    time: world.time,
+                    dt,
+                    limit,
+                });
+            }
+            let t = tick(self.profile);
+            let f = world
+                .flex
+                .evaluate(&world.bodies, &world.materials, &world.spheres.material);
+            tock(t, &mut self.stats.phases.bonds);
+            Some(f)
+        };
         let n = world.spheres.len();
         let spheres_listed = world.contacts.ref_position.len() == n;
         if spheres_listed
@@ -881,6 +905,16 @@ impl Pipeline {
         }
         let half = 0.5 * dt;
         self.tethers(world, kick, half);
+        if let Some(f) = flex {
+            let World { flex, bodies, .. } = &mut *world;
+            flex.energy = f.energy;
+            flex.for_each_force(&f, |i, force| {
+                bodies.force[i] += force;
+                if kick {
+                    bodies.velocity[i] += force * (half * bodies.inv_mass[i]);
+                }
+            });
+        }
         if kick {
             for t in world.tethers.iter_mut() {
                 t.work += t.force.dot(&t.anchor_velocity) * dt;
@@ -924,7 +958,8 @@ impl Pipeline {
     /// walls put in (damping, friction and the force clamp only remove energy).
     fn check_energy(&mut self, world: &mut World) -> Result<(), BlowUp> {
         let ke = world.kinetic_energy();
-        let tether_energy: Real = world.tethers.iter().map(|t| t.energy).sum();
+        let tether_energy: Real =
+            world.tethers.iter().map(|t| t.energy).sum::<Real>() + world.flex.energy;
         let e = ke + world.potential_energy() + self.stats.elastic_energy + tether_energy;
         let work: Real = world.walls.walls.iter().map(|w| w.work).sum::<Real>()
             + world.tethers.iter().map(|t| t.work).sum::<Real>();

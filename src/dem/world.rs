@@ -8,6 +8,7 @@
 
 use crate::math::{Real, Rotation, Vector};
 
+use super::flex::{FlexError, FlexParticle, FlexSet, FlexShape};
 use super::material::{Material, MaterialError, MaterialId, MaterialSet};
 use super::neighbor::ContactSet;
 use super::shape::BodyTemplate;
@@ -97,6 +98,9 @@ pub struct SphereSet {
     pub inv_body_mass: Vec<Real>,
     /// Owning body.
     pub body: Vec<u32>,
+    /// Contact group: spheres of one group never touch (a body's own spheres; the beads of
+    /// one flexible particle, whose group is its first bead's body).
+    pub group: Vec<u32>,
     /// Contact material.
     pub material: Vec<MaterialId>,
     /// Centre relative to the body's centre of mass, body frame [m].
@@ -213,6 +217,8 @@ pub struct World {
     pub contacts: ContactSet,
     /// Wires pulling bodies towards moving anchors.
     pub tethers: Vec<super::tether::Tether>,
+    /// Flexible particles (beads held by bonds) and the shapes they are made from.
+    pub flex: FlexSet,
     /// Simulation time [s].
     pub time: Real,
     /// Steps taken.
@@ -256,12 +262,76 @@ impl World {
         self.walls.add(wall)
     }
 
-    /// Adds a body made from `template` with all its spheres of `material`.
+    /// Makes the particles of `template` added from now on flexible: each of its spheres a
+    /// bead of its own, held in the shape by bonds (see [`super::flex`]). The template must
+    /// be one unbranched chain of touching spheres of one radius (the Z family, the rod).
+    pub fn make_flexible(&mut self, template: TemplateId) -> Result<(), FlexError> {
+        if self.flex.shape_of(template).is_some() {
+            return Ok(());
+        }
+        let t = &self.templates[template.0 as usize];
+        let r = t.spheres.first().map_or(0.0, |s| s.radius);
+        let density = t.mass / t.volume;
+        let mut bead = BodyTemplate::with_mass(
+            &super::shape::Shape::sphere(2.0 * r),
+            density,
+            Some(t.mass / t.spheres.len() as Real),
+        );
+        bead.name = format!("{}-bead", t.name);
+        let t = t.clone();
+        let bead_id = TemplateId(self.templates.len() as u32);
+        let shape = FlexShape::new(template, &t, bead_id)?;
+        self.add_template(bead);
+        self.flex.shapes.push(shape);
+        Ok(())
+    }
+
+    /// Adds a particle made from `template` with all its spheres of `material`: one rigid
+    /// body, or, for a template made flexible ([`World::make_flexible`]), its beads (bodies
+    /// one after another, placed and moving as the rigid particle would; the first is
+    /// returned).
     pub fn add_body(
         &mut self,
         template: TemplateId,
         material: MaterialId,
         state: BodyState,
+    ) -> BodyId {
+        if let Some(k) = self.flex.shape_of(template) {
+            let shape = &mut self.flex.shapes[k];
+            shape.material.get_or_insert(material);
+            let (bead, q) = (shape.bead, state.orientation);
+            let places: Vec<Vector> = shape.local.iter().map(|c| arm_of(&q, c)).collect();
+            let first = self.bodies.len() as u32;
+            for arm in places {
+                self.add_rigid(
+                    bead,
+                    material,
+                    BodyState {
+                        position: state.position + arm,
+                        orientation: q,
+                        velocity: state.velocity + state.angular_velocity.cross(&arm),
+                        angular_velocity: state.angular_velocity,
+                    },
+                    first,
+                );
+            }
+            self.flex.particles.push(FlexParticle {
+                shape: k as u32,
+                first,
+            });
+            return BodyId(first);
+        }
+        let group = self.bodies.len() as u32;
+        self.add_rigid(template, material, state, group)
+    }
+
+    /// Adds one rigid body whose spheres are in contact group `group`.
+    fn add_rigid(
+        &mut self,
+        template: TemplateId,
+        material: MaterialId,
+        state: BodyState,
+        group: u32,
     ) -> BodyId {
         let t = &self.templates[template.0 as usize];
         let id = self.bodies.len() as u32;
@@ -305,6 +375,7 @@ impl World {
             s.radius.push(sp.radius);
             s.inv_body_mass.push(1.0 / t.mass);
             s.body.push(id);
+            s.group.push(group);
             s.material.push(material);
             s.local.push(sp.centre);
             s.arm.push(arm);
@@ -358,12 +429,18 @@ impl World {
     }
 
     /// The time step in use [s]: `params.dt`, or the Rayleigh fraction of the smallest
-    /// sphere's Rayleigh time.
+    /// sphere's Rayleigh time, shortened if need be to the step the bonds of flexible
+    /// particles allow ([`FlexSet::step_limit`]).
     pub fn dt(&self) -> Real {
         if self.params.dt > 0.0 {
             return self.params.dt;
         }
-        self.params.rayleigh_fraction * self.rayleigh_time()
+        let dt = self.params.rayleigh_fraction * self.rayleigh_time();
+        if self.flex.is_empty() {
+            dt
+        } else {
+            dt.min(self.flex.step_limit(&self.materials))
+        }
     }
 
     /// The smallest Rayleigh time over all spheres [s] (see [`timestep::rayleigh_time`]).
@@ -466,7 +543,119 @@ impl World {
     }
 }
 
+/// One particle of a world: a rigid body, or a flexible particle's beads (contiguous
+/// bodies).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ParticleRef {
+    /// Its first body.
+    pub first: usize,
+    /// Its number of bodies (1 for a rigid body).
+    pub count: usize,
+    /// The template it was made from (a flexible particle's rigid template).
+    pub template: TemplateId,
+}
+
 impl World {
+    /// The particles, in body order: each rigid body, and each flexible particle's beads
+    /// as one.
+    pub fn particles(&self) -> Vec<ParticleRef> {
+        let mut out = Vec::with_capacity(self.bodies.len());
+        let mut flex = self.flex.particles.iter().peekable();
+        let mut i = 0;
+        while i < self.bodies.len() {
+            match flex.peek() {
+                Some(p) if p.first as usize == i => {
+                    let shape = &self.flex.shapes[p.shape as usize];
+                    out.push(ParticleRef {
+                        first: i,
+                        count: shape.len(),
+                        template: shape.template,
+                    });
+                    i += shape.len();
+                    flex.next();
+                }
+                _ => {
+                    out.push(ParticleRef {
+                        first: i,
+                        count: 1,
+                        template: self.bodies.template[i],
+                    });
+                    i += 1;
+                }
+            }
+        }
+        out
+    }
+
+    /// Number of particles (rigid bodies and flexible particles).
+    pub fn particle_count(&self) -> usize {
+        let beads: usize = self
+            .flex
+            .particles
+            .iter()
+            .map(|p| self.flex.shapes[p.shape as usize].len() - 1)
+            .sum();
+        self.bodies.len() - beads
+    }
+
+    /// Centre of mass [m] and velocity of the centre of mass [m/s] of a particle.
+    pub fn particle_motion(&self, p: &ParticleRef) -> (Vector, Vector) {
+        let b = &self.bodies;
+        if p.count == 1 {
+            return (b.position[p.first], b.velocity[p.first]);
+        }
+        let range = p.first..p.first + p.count;
+        let mass: Real = b.mass[range.clone()].iter().sum();
+        let (mut x, mut v) = (Vector::zeros(), Vector::zeros());
+        for i in range {
+            x += b.position[i] * b.mass[i];
+            v += b.velocity[i] * b.mass[i];
+        }
+        (x / mass, v / mass)
+    }
+
+    /// Centre of mass [m] and orientation of a particle: a rigid body's own; for a
+    /// flexible particle, the rotation that best fits its rigid template's sphere centres to
+    /// its beads (least squares, Kabsch).
+    pub fn particle_pose(&self, p: &ParticleRef) -> (Vector, Rotation) {
+        let b = &self.bodies;
+        if p.count == 1 {
+            return (b.position[p.first], b.orientation[p.first]);
+        }
+        let (c, _) = self.particle_motion(p);
+        let t = &self.templates[p.template.0 as usize];
+        let mut h = crate::math::Matrix::zeros();
+        for (k, s) in t.spheres.iter().enumerate() {
+            h += s.centre * (b.position[p.first + k] - c).transpose();
+        }
+        let svd = h.svd(true, true);
+        let (Some(u), Some(vt)) = (svd.u, svd.v_t) else {
+            return (c, Rotation::identity());
+        };
+        let mut v = vt.transpose();
+        if (v * u.transpose()).determinant() < 0.0 {
+            // A reflection fits better: turn the axis of the least singular value instead
+            // (for a flat particle, the one its sphere centres do not span).
+            let least = (0..3)
+                .min_by(|&i, &j| svd.singular_values[i].total_cmp(&svd.singular_values[j]))
+                .unwrap_or(2);
+            let mut col = v.column_mut(least);
+            col *= -1.0;
+        }
+        let r = v * u.transpose();
+        let rot = nalgebra::Rotation3::from_matrix_unchecked(r);
+        (c, Rotation::from_rotation_matrix(&rot))
+    }
+
+    /// The particle each body belongs to (an index into [`World::particles`]).
+    pub fn particle_of_bodies(&self) -> Vec<u32> {
+        let mut out = vec![0; self.bodies.len()];
+        for (k, p) in self.particles().iter().enumerate() {
+            out[p.first..p.first + p.count].fill(k as u32);
+        }
+        out
+    }
+
     /// Declares `bodies.force`/`torque` to be those of the current state (after restoring
     /// them from a snapshot), so the next step does not re-evaluate them.
     pub fn mark_forces_current(&mut self) {

@@ -102,6 +102,7 @@ fn check_blow_up(dt_in_rayleigh_times: Real) {
         | BlowUp::Overlap { body, .. }
         | BlowUp::StepDisplacement { body, .. }
         | BlowUp::EnergyRise { body, .. } => *body,
+        BlowUp::BondStep { .. } => panic!("no flexible particles here: {e}"),
     };
     assert!(body < n, "the error names body {body}, there are {n}");
     assert_eq!(

@@ -7,6 +7,7 @@
 mod blowup;
 mod determinism;
 mod energy;
+mod flex;
 mod friction;
 mod hertz;
 mod hold;

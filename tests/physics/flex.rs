@@ -1,0 +1,232 @@
+//! Flexible particles ([`granlab::dem::flex`]): beads held in a particle's shape by bonds.
+//!
+//! - A straight chain of beads resting on two supports under its own weight sags at mid-span
+//!   by Euler-Bernoulli's `5 w L^4 / (384 E I)` for a simply supported beam under a uniform
+//!   load `w` (`I = pi r^4 / 4`, the rod's second moment).
+//! - A free, undamped, deformed Z in zero gravity keeps its total energy (kinetic plus the
+//!   bonds' elastic energy) and its momentum: the bonds are internal, conservative forces.
+//! - A flexible Z dropped onto a floor comes to rest in its own shape (the fitted pose puts
+//!   every bead within a small fraction of a radius of the rigid shape's sphere).
+//! - A step longer than the bonds allow is refused, naming the limit.
+//! - Poured flexible Z give bitwise the same state on one thread and on two.
+
+use granlab::dem::{
+    pour, BlowUp, BodyState, BodyTemplate, CylinderRegion, Pipeline, PourParams, Shape, SphereSpec,
+    Wall, WallShape, World, WorldParams,
+};
+use granlab::math::{vector, Real, Vector};
+
+use super::support::{free_params, material, rel, DENSITY, POISSON};
+
+const D: Real = 1.3e-3;
+const YOUNG: Real = 1.0e7;
+
+#[test]
+fn a_chain_of_beads_on_two_supports_sags_as_a_beam() {
+    let n = 21;
+    let r = 0.5 * D;
+    let mut world = World::new(WorldParams {
+        dt: 2e-6,
+        viscous_damping: 400.0,
+        ..WorldParams::default()
+    });
+    let grain = world
+        .add_material(material("grain", YOUNG, 0.5, 0.5))
+        .unwrap();
+    let spheres = (0..n)
+        .map(|i| SphereSpec::new(vector(i as Real * D, 0.0, 0.0), r))
+        .collect();
+    let rod = Shape::custom("rod21", spheres).unwrap();
+    let t = world.add_template(BodyTemplate::new(&rod, DENSITY));
+    world.make_flexible(t).unwrap();
+    let span = (n - 1) as Real * D;
+    let support_r = 1e-3;
+    for (name, x) in [("left", -0.5 * span), ("right", 0.5 * span)] {
+        world.add_wall(Wall::new(
+            name,
+            WallShape::Cylinder {
+                axis: vector(0.0, 1.0, 0.0),
+                radius: support_r,
+                inside: false,
+                half_length: None,
+            },
+            grain,
+            vector(x, 0.0, -support_r - r),
+        ));
+    }
+    world.add_body(t, grain, BodyState::at(vector(0.0, 0.0, 0.0)));
+    let mut pipeline = Pipeline::new(1);
+    pipeline.run(&mut world, 100_000).unwrap();
+    let z: Vec<Real> = world.bodies.position.iter().map(|p| p.z).collect();
+    let sag = 0.5 * (z[0] + z[n - 1]) - z[n / 2];
+    let bead_mass = world.bodies.mass[0];
+    let w = bead_mass * 9.81 / D;
+    let ei = YOUNG * std::f64::consts::PI * r.powi(4) / 4.0;
+    let expected = 5.0 * w * span.powi(4) / (384.0 * ei);
+    let speed = world
+        .bodies
+        .velocity
+        .iter()
+        .map(|v| v.norm())
+        .fold(0.0, Real::max);
+    assert!(speed < 1e-5, "at rest: fastest bead {speed} m/s");
+    // The 19 interior beads are point loads, not a uniform load: within 5 %.
+    println!("mid-span sag {sag:.4e} m, Euler-Bernoulli {expected:.4e} m");
+    assert!(
+        rel(sag, expected) < 0.05,
+        "mid-span sag {sag:.4e} m, Euler-Bernoulli {expected:.4e} m"
+    );
+}
+
+/// A Z with every bead displaced a little from its place.
+fn deformed_z(world: &mut World) -> usize {
+    let grain = world
+        .add_material(material("grain", YOUNG, 0.5, 0.5))
+        .unwrap();
+    let t = world.add_template(BodyTemplate::new(&Shape::z(D), DENSITY));
+    world.make_flexible(t).unwrap();
+    world.add_body(t, grain, BodyState::at(vector(0.0, 0.0, 0.0)));
+    let n = world.bodies.len();
+    for i in 0..n {
+        let mut s = BodyState::at(world.bodies.position[i]);
+        let k = i as Real;
+        s.position += vector((1.3 * k).sin(), (0.7 * k).cos(), (2.1 * k).sin()) * 2e-5;
+        world.set_body_state(granlab::dem::BodyId(i as u32), s);
+    }
+    n
+}
+
+#[test]
+fn a_free_undamped_z_keeps_its_energy_and_momentum() {
+    let mut world = World::new(free_params(2e-6));
+    world.params.energy_check_interval = 0;
+    let n = deformed_z(&mut world);
+    world.flex.damping_ratio = 0.0;
+    let mut pipeline = Pipeline::new(1);
+    pipeline.evaluate_forces(&mut world).unwrap();
+    let e0 = world.kinetic_energy() + world.flex.energy;
+    assert!(e0 > 0.0);
+    let mut worst: Real = 0.0;
+    for _ in 0..200 {
+        pipeline.run(&mut world, 100).unwrap();
+        let e = world.kinetic_energy() + world.flex.energy;
+        worst = worst.max(rel(e, e0));
+    }
+    // Velocity Verlet: a bounded energy error of order (omega dt)^2, no drift.
+    assert!(worst < 0.01, "energy error {worst}");
+    let p: Vector = (0..n)
+        .map(|i| world.bodies.velocity[i] * world.bodies.mass[i])
+        .sum();
+    let scale = world.bodies.mass[0] * (2.0 * e0 / world.bodies.mass[0]).sqrt();
+    assert!(p.norm() < 1e-10 * scale, "momentum {p}");
+}
+
+#[test]
+fn a_dropped_flexible_z_rests_in_its_shape() {
+    let mut world = World::new(WorldParams {
+        dt: 2e-6,
+        ..WorldParams::default()
+    });
+    let grain = world
+        .add_material(material("grain", YOUNG, 0.5, 0.5))
+        .unwrap();
+    world.add_wall(Wall::new(
+        "floor",
+        WallShape::Plane {
+            normal: vector(0.0, 0.0, 1.0),
+        },
+        grain,
+        Vector::zeros(),
+    ));
+    let t = world.add_template(BodyTemplate::new(&Shape::z(D), DENSITY));
+    world.make_flexible(t).unwrap();
+    let tilt = granlab::math::Rotation::from_axis_angle(&Vector::x_axis(), 0.3);
+    world.add_body(
+        t,
+        grain,
+        BodyState {
+            position: vector(0.0, 0.0, 0.012),
+            orientation: tilt,
+            velocity: vector(0.0, 0.0, -0.3),
+            angular_velocity: vector(5.0, 0.0, 0.0),
+        },
+    );
+    assert_eq!(world.particle_count(), 1);
+    let mut pipeline = Pipeline::new(1);
+    pipeline.run(&mut world, 150_000).unwrap();
+    let p = world.particles()[0];
+    let (c, q) = world.particle_pose(&p);
+    let template = &world.templates[t.0 as usize];
+    let worst = template
+        .spheres
+        .iter()
+        .enumerate()
+        .map(|(k, s)| (c + q * s.centre - world.bodies.position[k]).norm())
+        .fold(0.0, Real::max);
+    assert!(
+        worst < 0.02 * 0.5 * D,
+        "a bead is {worst:.3e} m off the rigid shape"
+    );
+    let lowest = world
+        .bodies
+        .position
+        .iter()
+        .map(|x| x.z)
+        .fold(Real::INFINITY, Real::min);
+    assert!(lowest < 0.5 * D, "on the floor: lowest bead at {lowest}");
+    let _ = POISSON;
+}
+
+#[test]
+fn a_step_too_long_for_the_bonds_is_refused() {
+    let mut world = World::new(free_params(2e-5));
+    deformed_z(&mut world);
+    let mut pipeline = Pipeline::new(1);
+    match pipeline.run(&mut world, 10) {
+        Err(e @ BlowUp::BondStep { dt, limit, .. }) => {
+            assert!(dt > limit, "{e}");
+            assert!(e.to_string().contains("too long for the bonds"), "{e}");
+        }
+        other => panic!("expected the step refused, got {other:?}"),
+    }
+}
+
+fn poured(threads: usize) -> World {
+    let mut world = World::new(WorldParams::default());
+    let grain = world
+        .add_material(material("resin", YOUNG, 0.5, 0.5))
+        .unwrap();
+    world.add_wall(Wall::new(
+        "floor",
+        WallShape::Plane {
+            normal: vector(0.0, 0.0, 1.0),
+        },
+        grain,
+        Vector::zeros(),
+    ));
+    let z = world.add_template(BodyTemplate::new(&Shape::z(D), 1170.0));
+    world.make_flexible(z).unwrap();
+    let region = CylinderRegion {
+        base: Vector::zeros(),
+        radius: 0.03,
+        height: 0.1,
+    };
+    let mut p = PourParams::new(300, 5);
+    p.velocity = vector(0.0, 0.0, -0.5);
+    pour(&mut world, z, grain, &region, &p).expect("room for the particles");
+    assert_eq!(world.particle_count(), 300);
+    assert_eq!(world.bodies.len(), 300 * 22);
+    let mut pipeline = Pipeline::new(threads);
+    pipeline.serial_below = 0;
+    if let Err(e) = pipeline.run(&mut world, 3000) {
+        panic!("{e}");
+    }
+    world
+}
+
+#[test]
+fn poured_flexible_z_are_bitwise_the_same_on_one_thread_and_two() {
+    let (one, two) = (poured(1), poured(2));
+    assert_eq!(one.state_hash(), two.state_hash());
+    assert!(one.contacts.touching > 0, "the particles touch");
+}
