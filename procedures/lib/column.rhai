@@ -275,7 +275,9 @@ fn build(p) {
 /// test preloaded, its largest overlap 0.03 r higher at every strain), and then re-seated
 /// at PARAMS.speed to PARAMS.touch_load.
 fn stiffen(p) {
+    let flexible = "particles" in p && p.particles == "flexible";
     if !("young_build" in p) || p.young_build <= 0.0 || p.young_build == p.young {
+        if flexible { bend(p); }
         return;
     }
     let top = query_num("instron", "CROS:POS?");
@@ -289,11 +291,26 @@ fn stiffen(p) {
     command("instron", "CROS:DIR DOWN");
     let stiffened = set_young(p.young);
     log(`grains stiffened from ${p.young_build} to ${p.young} MPa over 50 ms: kinetic energy ${fixed(stiffened.ke_before_uj, 4)} uJ before, at most ${fixed(stiffened.ke_peak_uj, 4)} uJ while stiffening (${fixed(stiffened.energy_uj, 4)} uJ of elastic energy added in steps as the contacts stood); step ${fixed(stiffened.dt_us, 3)} us`);
+    if flexible { bend(p); }
     let reason = reseat(p, 3.0);
     if reason != "END:LOAD" {
         throw `re-seating on the stiffened column: the platen came 2 mm below where it was without finding it (TEST:REAS? ${reason})`;
     }
     log(`re-seated on the stiffened column ${fixed(top - query_num("instron", "CROS:POS?"), 3)} mm below where it was`);
+}
+
+/// Makes the particles flexible (PARAMS.particles "flexible"): each sphere a bead, held in
+/// the particle's shape by bonds that bend at the grains' modulus (`make_flexible`; nothing
+/// moves, every contact carries on). They are poured and stand rigid, as printed particles,
+/// a hundred times stiffer than the soft grains, hardly bend under the column's weight; at
+/// the soft modulus of the pour a flexible particle would bend under it a hundred times
+/// more than a real one (a bend goes as F / E, a contact's overlap only as (F / E)^(2/3)),
+/// and a flexible pour packs 1.7 times denser than a rigid one (docs/specimen.md). Under the
+/// test's load both scale alike: the column's strain at a given load over E is that of the
+/// real one.
+fn bend(p) {
+    let n = make_flexible();
+    log(`${n} particles made flexible (beads held by bonds at ${p.young} MPa) for the test`);
 }
 
 /// Brings the platen down at PARAMS.speed until it carries PARAMS.touch_load, at most

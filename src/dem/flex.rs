@@ -44,7 +44,7 @@ use crate::math::{Real, Vector};
 
 use super::mass::BodyTemplate;
 use super::material::{MaterialId, MaterialSet};
-use super::world::{BodySet, TemplateId};
+use super::world::TemplateId;
 
 /// Particles per parallel task of [`FlexSet::evaluate`].
 const PARTICLES_PER_TASK: usize = 32;
@@ -56,6 +56,10 @@ pub struct Bond {
     pub beads: [u32; 2],
     /// Rest length [m].
     pub length: Real,
+    /// Stiffness per unit modulus, `A / l` [m].
+    pub stiffness: Real,
+    /// Dashpot per unit damping ratio and root modulus, `sqrt(2 m A / l)`.
+    pub damping: Real,
 }
 
 /// A bead `beads[1]` between two beads on a straight line.
@@ -65,6 +69,10 @@ pub struct Straight {
     pub beads: [u32; 3],
     /// Mean rest length of the two bonds [m].
     pub length: Real,
+    /// Stiffness per unit modulus, `I / l^3` [m].
+    pub stiffness: Real,
+    /// Dashpot per unit damping ratio and root modulus, `sqrt(6 m I / l^3) / 3`.
+    pub damping: Real,
 }
 
 /// A bead `beads[1]` whose neighbours meet at an angle that is not straight.
@@ -76,6 +84,11 @@ pub struct Corner {
     pub cos0: Real,
     /// Mean rest length of the two bonds [m].
     pub length: Real,
+    /// Stiffness per unit modulus, `I / (l sin^2 theta0)` [m^3].
+    pub stiffness: Real,
+    /// Dashpot per unit damping ratio and root modulus, `sqrt(2 m l^2 I / (l sin^2
+    /// theta0))`.
+    pub damping: Real,
 }
 
 /// The dihedral angle of (arm bead, corner, corner, arm bead) across a straight run.
@@ -87,8 +100,11 @@ pub struct Twist {
     pub phi0: Real,
     /// Rest distance between the corners [m].
     pub span: Real,
-    /// Moment of inertia of the mode that twists the two ends against each other [kg m^2].
-    pub inertia: Real,
+    /// Stiffness per unit shear modulus, `J / L` [m^3].
+    pub stiffness: Real,
+    /// Dashpot per unit damping ratio and root shear modulus, `2 sqrt(J / L I_t)`, with
+    /// `I_t` the moment of inertia of the mode that twists the two ends against each other.
+    pub damping: Real,
 }
 
 /// The bonded form of one particle shape.
@@ -189,6 +205,10 @@ impl FlexShape {
         }
         let r = max;
         let local: Vec<Vector> = t.spheres.iter().map(|s| s.centre).collect();
+        let bead_mass = t.mass / n as Real;
+        let area = std::f64::consts::PI * r * r;
+        let second_moment = 0.25 * std::f64::consts::PI * r.powi(4);
+        let polar = 2.0 * second_moment;
         let mut neighbours: Vec<Vec<u32>> = vec![Vec::new(); n];
         let mut bonds = Vec::new();
         for a in 0..n {
@@ -198,9 +218,12 @@ impl FlexShape {
                     return Err(FlexError::Overlap { name: name(), a, b });
                 }
                 if d <= 2.0 * r * (1.0 + 1e-6) {
+                    let k = area / d;
                     bonds.push(Bond {
                         beads: [a as u32, b as u32],
                         length: d,
+                        stiffness: k,
+                        damping: (2.0 * bead_mass * k).sqrt(),
                     });
                     neighbours[a].push(b as u32);
                     neighbours[b].push(a as u32);
@@ -242,15 +265,21 @@ impl FlexShape {
             let cos0 = u.dot(&w) / (u.norm() * w.norm());
             let l = 0.5 * (length(a, j) + length(j, b));
             if cos0 <= STRAIGHT_COS {
+                let k = second_moment / l.powi(3);
                 straights.push(Straight {
                     beads: [a as u32, j as u32, b as u32],
                     length: l,
+                    stiffness: k,
+                    damping: (6.0 * bead_mass * k).sqrt() / 3.0,
                 });
             } else {
+                let k = second_moment / l / (1.0 - cos0 * cos0);
                 corners.push(Corner {
                     beads: [a as u32, j as u32, b as u32],
                     cos0,
                     length: l,
+                    stiffness: k,
+                    damping: (2.0 * bead_mass * l * l * k).sqrt(),
                 });
             }
         }
@@ -293,13 +322,16 @@ impl FlexShape {
                         (d - axis * d.dot(&axis)).norm_squared()
                     })
                     .sum::<Real>()
-                    * (t.mass / n as Real)
+                    * bead_mass
                     / 4.0;
+                let span = length(c1, c2);
+                let k = polar / span;
                 twists.push(Twist {
                     beads: [a as u32, c1 as u32, c2 as u32, b as u32],
                     phi0,
-                    span: length(c1, c2),
-                    inertia: inertia.max(Real::MIN_POSITIVE),
+                    span,
+                    stiffness: k,
+                    damping: 2.0 * (k * inertia).sqrt(),
                 });
             }
         }
@@ -308,7 +340,7 @@ impl FlexShape {
             bead,
             local,
             radius: r,
-            bead_mass: t.mass / n as Real,
+            bead_mass,
             bonds,
             straights,
             corners,
@@ -369,10 +401,12 @@ impl Default for FlexSet {
     }
 }
 
-/// Forces on one task's beads, in particle order.
+/// The bonds' forces on the beads: scratch of the step, reused from step to step.
+#[derive(Debug, Default)]
 pub(crate) struct FlexForces {
-    /// Per task: the forces on its particles' beads, one after another.
-    pub tasks: Vec<Vec<Vector>>,
+    /// Per task: the forces on its particles' beads, one after another, and their elastic
+    /// energy [J].
+    pub tasks: Vec<(Vec<Vector>, Real)>,
     /// Total elastic energy [J].
     pub energy: Real,
 }
@@ -414,55 +448,56 @@ impl FlexSet {
         limit
     }
 
-    /// The forces of every particle's bonds, at the bodies' positions and velocities;
-    /// `material` gives each sphere's contact material.
+    /// The forces of every particle's bonds into `out` (its buffers reused from call to
+    /// call), with `motion(b)` the position [m] and velocity [m/s] of bead body `b` and
+    /// `material(b)` its contact material.
     pub(crate) fn evaluate(
         &self,
-        bodies: &BodySet,
+        motion: impl Fn(usize) -> (Vector, Vector) + Sync,
+        material: impl Fn(usize) -> MaterialId + Sync,
         materials: &MaterialSet,
-        material: &[MaterialId],
-    ) -> FlexForces {
+        out: &mut FlexForces,
+    ) {
         let zeta = self.damping_ratio;
-        let results: Vec<(Vec<Vector>, Real)> = self
-            .particles
+        out.tasks.resize_with(
+            self.particles.len().div_ceil(PARTICLES_PER_TASK),
+            Default::default,
+        );
+        self.particles
             .par_chunks(PARTICLES_PER_TASK)
-            .map(|ps| {
-                let mut out = Vec::new();
-                let mut energy = 0.0;
+            .zip(out.tasks.par_iter_mut())
+            .for_each(|(ps, (forces, energy))| {
+                forces.clear();
+                *energy = 0.0;
+                let (mut x, mut v) = (Vec::new(), Vec::new());
                 for p in ps {
                     let shape = &self.shapes[p.shape as usize];
                     let first = p.first as usize;
                     let n = shape.len();
-                    let m = materials.get(material[bodies.first_sphere[first] as usize]);
+                    let m = materials.get(material(first));
                     let k = Stiffness {
                         young: m.young,
                         shear: m.young / (2.0 * (1.0 + m.poisson)),
                     };
-                    let base = out.len();
-                    out.resize(base + n, Vector::zeros());
-                    energy += particle_forces(
-                        shape,
-                        &bodies.position[first..first + n],
-                        &bodies.velocity[first..first + n],
-                        k,
-                        zeta,
-                        &mut out[base..],
-                    );
+                    x.clear();
+                    v.clear();
+                    for b in first..first + n {
+                        let (xb, vb) = motion(b);
+                        x.push(xb);
+                        v.push(vb);
+                    }
+                    let base = forces.len();
+                    forces.resize(base + n, Vector::zeros());
+                    *energy += particle_forces(shape, &x, &v, k, zeta, &mut forces[base..]);
                 }
-                (out, energy)
-            })
-            .collect();
-        let energy = results.iter().map(|r| r.1).sum();
-        FlexForces {
-            tasks: results.into_iter().map(|r| r.0).collect(),
-            energy,
-        }
+            });
+        out.energy = out.tasks.iter().map(|t| t.1).sum();
     }
 
     /// Calls `f(body, force)` for every bead, in body order, with the forces of
     /// [`FlexSet::evaluate`].
     pub(crate) fn for_each_force(&self, forces: &FlexForces, mut f: impl FnMut(usize, Vector)) {
-        for (ps, out) in self.particles.chunks(PARTICLES_PER_TASK).zip(&forces.tasks) {
+        for (ps, (out, _)) in self.particles.chunks(PARTICLES_PER_TASK).zip(&forces.tasks) {
             let mut k = 0;
             for p in ps {
                 let n = self.shapes[p.shape as usize].len();
@@ -486,11 +521,8 @@ fn particle_forces(
     out: &mut [Vector],
 ) -> Real {
     use std::f64::consts::PI;
-    let r = shape.radius;
-    let m = shape.bead_mass;
-    let area = PI * r * r;
-    let second_moment = 0.25 * PI * r.powi(4);
-    let polar = 2.0 * second_moment;
+    let (e, ce) = (k.young, zeta * k.young.sqrt());
+    let (g_mod, cg) = (k.shear, zeta * k.shear.sqrt());
     let mut energy = 0.0;
     for b in &shape.bonds {
         let [i, j] = b.beads.map(|q| q as usize);
@@ -500,21 +532,19 @@ fn particle_forces(
             continue;
         }
         let n = d / len;
-        let ks = k.young * area / b.length;
-        let cs = zeta * (2.0 * ks * m).sqrt();
+        let ks = e * b.stiffness;
         let stretch = len - b.length;
-        let f = ks * stretch + cs * (v[j] - v[i]).dot(&n);
+        let f = ks * stretch + ce * b.damping * (v[j] - v[i]).dot(&n);
         out[i] += n * f;
         out[j] -= n * f;
         energy += 0.5 * ks * stretch * stretch;
     }
     for s in &shape.straights {
         let [a, j, b] = s.beads.map(|q| q as usize);
-        let kb = k.young * second_moment / s.length.powi(3);
-        let cb = zeta * (6.0 * kb * m).sqrt() / 3.0;
+        let kb = e * s.stiffness;
         let curve = x[a] - 2.0 * x[j] + x[b];
         let rate = v[a] - 2.0 * v[j] + v[b];
-        let g = curve * kb + rate * cb;
+        let g = curve * kb + rate * (ce * s.damping);
         out[a] -= g;
         out[j] += g * 2.0;
         out[b] -= g;
@@ -531,10 +561,9 @@ fn particle_forces(
         let da = w / (nu * nw) - u * (cos / (nu * nu));
         let db = u / (nu * nw) - w * (cos / (nw * nw));
         let dj = -(da + db);
-        let stiff = k.young * second_moment / c.length / (1.0 - c.cos0 * c.cos0);
-        let damp = zeta * (2.0 * stiff * m * c.length * c.length).sqrt();
+        let stiff = e * c.stiffness;
         let rate = da.dot(&v[a]) + db.dot(&v[b]) + dj.dot(&v[j]);
-        let g = stiff * (cos - c.cos0) + damp * rate;
+        let g = stiff * (cos - c.cos0) + ce * c.damping * rate;
         out[a] -= da * g;
         out[b] -= db * g;
         out[j] -= dj * g;
@@ -550,10 +579,9 @@ fn particle_forces(
         } else if delta < -PI {
             delta += 2.0 * PI;
         }
-        let stiff = k.shear * polar / t.span;
-        let damp = zeta * 2.0 * (stiff * t.inertia).sqrt();
+        let stiff = g_mod * t.stiffness;
         let rate: Real = (0..4).map(|q| grad[q].dot(&v[beads[q]])).sum();
-        let g = stiff * delta + damp * rate;
+        let g = stiff * delta + cg * t.damping * rate;
         for q in 0..4 {
             out[beads[q]] -= grad[q] * g;
         }

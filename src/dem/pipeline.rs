@@ -198,6 +198,10 @@ pub struct Pipeline {
     /// centres and of the plain spheres' motion behind their records (see
     /// [`Pipeline::sync_world`]).
     world_behind: bool,
+    /// The bonds' forces on the beads of flexible particles, by particle, and by sphere
+    /// (what the contact pass seeds its sums with).
+    flex: super::flex::FlexForces,
+    bond_forces: Vec<Vector>,
     /// Largest sphere displacement since the last list build, measured by the last drift
     /// or (see [`Pipeline::displacement_bound`]) bounded (None: measure it again).
     max_displacement: Option<Real>,
@@ -267,6 +271,8 @@ impl Pipeline {
             kin: Vec::new(),
             pending_drift: None,
             world_behind: false,
+            flex: Default::default(),
+            bond_forces: Vec::new(),
             max_displacement: None,
             displacement_bound: false,
             max_step: None,
@@ -421,9 +427,9 @@ impl Pipeline {
         }
         let interval = world.params.energy_check_interval;
         let check = interval > 0 && world.step.is_multiple_of(interval);
-        // The energy check reads the full-step velocities, and a tether's pull and the
-        // bonds' forces are added after the pass: those steps end without the next drift.
-        let drift = more && !check && world.tethers.is_empty() && world.flex.is_empty();
+        // The energy check reads the full-step velocities, and a tether's pull is added
+        // after the pass: those steps end without the next drift.
+        let drift = more && !check && world.tethers.is_empty();
         self.forces(world, true, check, drift)?;
         self.stats.steps += 1;
         if check {
@@ -540,12 +546,7 @@ impl Pipeline {
             // spheres the slow way.
             self.sync_world(world);
         }
-        // The bonds of flexible particles, at the same positions and (half-step) velocities
-        // as the contacts; added to their beads after the pass, as the tethers' pulls are.
-        let flex = if world.flex.is_empty() {
-            None
-        } else {
-            self.sync_world(world);
+        if !world.flex.is_empty() {
             let limit = world.flex.step_limit(&world.materials);
             if kick && dt > limit {
                 return Err(BlowUp::BondStep {
@@ -555,13 +556,7 @@ impl Pipeline {
                     limit,
                 });
             }
-            let t = tick(self.profile);
-            let f = world
-                .flex
-                .evaluate(&world.bodies, &world.materials, &world.spheres.material);
-            tock(t, &mut self.stats.phases.bonds);
-            Some(f)
-        };
+        }
         let n = world.spheres.len();
         let spheres_listed = world.contacts.ref_position.len() == n;
         if spheres_listed
@@ -630,6 +625,31 @@ impl Pipeline {
         if !kick || self.kin.len() != n {
             let w: &World = world;
             (self.geo, self.kin) = (0..n).map(|i| records(w, i)).unzip();
+        }
+        // The bonds of flexible particles, at the positions and (half-step) velocities the
+        // contacts see (the records), seeded into their beads' sums before the pairs'.
+        let bonded = !world.flex.is_empty();
+        if bonded {
+            let t = tick(self.profile);
+            let (fs, geo, kin) = (&world.bodies.first_sphere, &self.geo, &self.kin);
+            let material = &world.spheres.material;
+            world.flex.evaluate(
+                |b| {
+                    let s = fs[b] as usize;
+                    (geo[s].x, kin[s].v)
+                },
+                |b| material[fs[b] as usize],
+                &world.materials,
+                &mut self.flex,
+            );
+            world.flex.energy = self.flex.energy;
+            self.bond_forces.clear();
+            self.bond_forces.resize(n, Vector::zeros());
+            let ext = &mut self.bond_forces;
+            world
+                .flex
+                .for_each_force(&self.flex, |b, f| ext[fs[b] as usize] = f);
+            tock(t, &mut self.stats.phases.bonds);
         }
         let nw = world.walls.len();
         if nw == 0 {
@@ -737,6 +757,7 @@ impl Pipeline {
                 nw,
                 dt,
                 want_energy,
+                bonds: bonded.then_some(&self.bond_forces[..]),
             };
             let (mut inputs, group_views) = body_views_of(
                 bodies,
@@ -905,16 +926,6 @@ impl Pipeline {
         }
         let half = 0.5 * dt;
         self.tethers(world, kick, half);
-        if let Some(f) = flex {
-            let World { flex, bodies, .. } = &mut *world;
-            flex.energy = f.energy;
-            flex.for_each_force(&f, |i, force| {
-                bodies.force[i] += force;
-                if kick {
-                    bodies.velocity[i] += force * (half * bodies.inv_mass[i]);
-                }
-            });
-        }
         if kick {
             for t in world.tethers.iter_mut() {
                 t.work += t.force.dot(&t.anchor_velocity) * dt;
@@ -2105,6 +2116,9 @@ struct ContactInputs<'a> {
     nw: usize,
     dt: Real,
     want_energy: bool,
+    /// Forces on the spheres from beyond the pair law (the bonds of flexible particles),
+    /// by sphere, seeded into each sphere's sum before its pairs' shares.
+    bonds: Option<&'a [Vector]>,
 }
 
 /// What the sweep on one thread takes: every chunk's buffers and pieces of the pairs' and
@@ -3060,6 +3074,7 @@ fn contact_chunk_in(
         nw,
         dt,
         want_energy,
+        bonds,
     } = *cx;
     let mut st = ChunkStats {
         walls: vec![WallSum::default(); nw],
@@ -3132,6 +3147,11 @@ fn contact_chunk_in(
     let window = if window <= 4 * n_touch { window } else { 0 };
     let reach = s0 + len + window;
     zero_sums(acc, reach - s0);
+    if let Some(bonds) = bonds {
+        for (sum, f) in acc.iter_mut().zip(&bonds[s0..s0 + len]) {
+            sum.force += f;
+        }
+    }
     for bucket in far.iter_mut() {
         bucket.clear();
     }

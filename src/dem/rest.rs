@@ -22,7 +22,7 @@
 //! **Calm.** The rocking can last: a clump rolling to and fro on another's sphere, or on a
 //! frictionless wall, loses energy only as far as its overlaps change, and the contact law
 //! has no rolling resistance. While a world may rest (walls that touch it still, tethers
-//! slack) and its mean kinetic energy per body is below [`RestParams::calm_energy`], the
+//! slack) and its mean kinetic energy per particle is below [`RestParams::calm_energy`], the
 //! watch damps every body's motion at [`RestParams::calm`] (viscous, `a -= c v`,
 //! `dL/dt -= c L`): dynamic relaxation, as quasi-static DEM codes do throughout (Cundall's
 //! local damping in PFC and Yade). It takes out such oscillations within a few `1/c`; on a
@@ -79,7 +79,7 @@ pub struct RestParams {
     /// Viscous damping rate applied to every body while the world is calm but not yet at
     /// rest [1/s] (default: 20; 0: none): see the module docs.
     pub calm: Real,
-    /// Mean kinetic energy per body below which a world that may rest is calm [J]
+    /// Mean kinetic energy per particle below which a world that may rest is calm [J]
     /// (default: 1e-9, the clamshell's settle threshold).
     pub calm_energy: Real,
 }
@@ -268,7 +268,9 @@ impl RestWatch {
             self.stop_calming(world);
             return;
         }
-        let calm = world.kinetic_energy() < self.params.calm_energy * world.bodies.len() as Real;
+        // Per particle: a flexible particle's beads count as the one particle they make.
+        let calm =
+            world.kinetic_energy() < self.params.calm_energy * world.particle_count() as Real;
         if calm && self.params.calm > 0.0 && self.calming.is_none() {
             self.calming = Some(world.params.viscous_damping);
             world.params.viscous_damping = world.params.viscous_damping.max(self.params.calm);

@@ -286,6 +286,123 @@ impl World {
         Ok(())
     }
 
+    /// Makes `template` flexible ([`World::make_flexible`]) and turns every rigid body made
+    /// from it into its beads, where it is and moving as it moves: each sphere becomes a bead
+    /// with the velocity its place had (`v + w x arm`) and the body's spin, so the kinetic
+    /// energy is the same (the union of a chain's touching spheres has the inertia of its
+    /// spheres) and the bonds start unstrained. The spheres keep their indices, so every
+    /// contact and its tangential history carries on. Bodies are renumbered (each bead a
+    /// body, in the order of its spheres); tethers follow their body (tied to a turned body,
+    /// to the bead nearest the point they were tied at). Returns how many bodies were turned.
+    pub fn make_bodies_flexible(&mut self, template: TemplateId) -> Result<usize, FlexError> {
+        self.make_flexible(template)?;
+        let k = self.flex.shape_of(template).expect("just made flexible");
+        let (bead, bead_mass) = (self.flex.shapes[k].bead, self.flex.shapes[k].bead_mass);
+        let bead_inertia = self.templates[bead.0 as usize].principal_inertia;
+        let old = std::mem::take(&mut self.bodies);
+        let old_flex = std::mem::take(&mut self.flex.particles);
+        let mut flex_at = old_flex.iter().map(|p| (p.first as usize, *p)).peekable();
+        // New index of each old body's first body, and the particles of the new numbering.
+        let mut renumber = vec![0u32; old.len()];
+        let mut particles = Vec::with_capacity(old_flex.len());
+        let mut turned = 0;
+        let mut group = 0;
+        for i in 0..old.len() {
+            let new_id = self.bodies.len() as u32;
+            renumber[i] = new_id;
+            let first = old.first_sphere[i] as usize;
+            let count = old.sphere_count[i] as usize;
+            if old.template[i] == template {
+                turned += 1;
+                let material = self.spheres.material[first];
+                self.flex.shapes[k].material.get_or_insert(material);
+                particles.push(FlexParticle {
+                    shape: k as u32,
+                    first: new_id,
+                });
+                let (v, w) = (old.velocity[i], old.angular_velocity[i]);
+                for s in first..first + count {
+                    let arm = self.spheres.arm[s];
+                    let b = &mut self.bodies;
+                    let id = b.len() as u32;
+                    b.position.push(self.spheres.position[s]);
+                    b.velocity.push(v + w.cross(&arm));
+                    b.orientation.push(old.orientation[i]);
+                    b.angular_momentum.push(bead_inertia.component_mul(&w));
+                    b.angular_velocity.push(w);
+                    b.mass.push(bead_mass);
+                    b.inertia.push(bead_inertia);
+                    b.inv_mass.push(1.0 / bead_mass);
+                    b.inv_inertia.push(bead_inertia.map(|x| 1.0 / x));
+                    b.force.push(Vector::zeros());
+                    b.torque.push(Vector::zeros());
+                    b.first_sphere.push(s as u32);
+                    b.sphere_count.push(1);
+                    b.template.push(bead);
+                    b.isotropic.push(true);
+                    let sp = &mut self.spheres;
+                    sp.body[s] = id;
+                    sp.group[s] = new_id;
+                    sp.inv_body_mass[s] = 1.0 / bead_mass;
+                    sp.local[s] = Vector::zeros();
+                    sp.arm[s] = Vector::zeros();
+                }
+                continue;
+            }
+            // A body kept as it is; a flexible particle's beads keep their group, its first.
+            if flex_at.peek().is_some_and(|(f, _)| *f == i) {
+                let (_, p) = flex_at.next().expect("peeked");
+                group = new_id;
+                particles.push(FlexParticle {
+                    shape: p.shape,
+                    first: new_id,
+                });
+            } else if self.spheres.group[first] == i as u32 {
+                group = new_id;
+            }
+            let b = &mut self.bodies;
+            b.position.push(old.position[i]);
+            b.velocity.push(old.velocity[i]);
+            b.orientation.push(old.orientation[i]);
+            b.angular_momentum.push(old.angular_momentum[i]);
+            b.angular_velocity.push(old.angular_velocity[i]);
+            b.mass.push(old.mass[i]);
+            b.inertia.push(old.inertia[i]);
+            b.inv_mass.push(old.inv_mass[i]);
+            b.inv_inertia.push(old.inv_inertia[i]);
+            b.force.push(old.force[i]);
+            b.torque.push(old.torque[i]);
+            b.first_sphere.push(old.first_sphere[i]);
+            b.sphere_count.push(old.sphere_count[i]);
+            b.template.push(old.template[i]);
+            b.isotropic.push(old.isotropic[i]);
+            for s in first..first + count {
+                self.spheres.body[s] = new_id;
+                self.spheres.group[s] = group;
+            }
+        }
+        self.flex.particles = particles;
+        for t in &mut self.tethers {
+            let i = t.body.0 as usize;
+            if old.template[i] == template {
+                let first = old.first_sphere[i] as usize;
+                let local = &self.templates[template.0 as usize].spheres;
+                let nearest = (0..local.len())
+                    .min_by(|&a, &b| {
+                        let (da, db) = (local[a].centre - t.point, local[b].centre - t.point);
+                        da.norm().total_cmp(&db.norm())
+                    })
+                    .unwrap_or(0);
+                t.body = BodyId(self.spheres.body[first + nearest]);
+                t.point = Vector::zeros();
+            } else {
+                t.body = BodyId(renumber[i]);
+            }
+        }
+        self.touch();
+        Ok(turned)
+    }
+
     /// Adds a particle made from `template` with all its spheres of `material`: one rigid
     /// body, or, for a template made flexible ([`World::make_flexible`]), its beads (bodies
     /// one after another, placed and moving as the rigid particle would; the first is

@@ -261,8 +261,8 @@ impl Bench {
     /// control tick: see [`World::set_young`]. Returns the elastic energy this adds to the
     /// contacts as they stand [J]: Hertz's normal energy `(8/15) E* sqrt(R*) delta^(5/2)`
     /// grows in the ratio of the moduli at the same overlaps (the tangential springs' in
-    /// the same ratio, not counted), and the packing gives it back as it relaxes to its
-    /// smaller overlaps.
+    /// the same ratio, not counted), as does a flexible particle's bonds' energy, and the
+    /// packing gives it back as it relaxes to its smaller overlaps.
     pub fn set_young(
         &mut self,
         young: Real,
@@ -272,7 +272,9 @@ impl Bench {
         let before: Real = crate::dem::contact_list(&self.world)
             .iter()
             .map(|c| 0.4 * c.normal_force.max(0.0) * c.overlap.max(0.0))
-            .sum();
+            .sum::<Real>()
+            // The bonds of flexible particles stiffen with the grains.
+            + self.world.flex.energy;
         let old: Vec<Real> = (0..self.world.materials.len())
             .map(|k| {
                 self.world
@@ -288,6 +290,18 @@ impl Bench {
         // Every contact's normal energy scales with E*; the grains share one modulus.
         let ratio = old.first().map_or(1.0, |e| young / e);
         Ok(before * (ratio - 1.0))
+    }
+
+    /// Makes the particles of `template` flexible from now on, those in the world included
+    /// ([`World::make_bodies_flexible`]: nothing moves, every contact carries on); returns
+    /// how many were turned.
+    pub fn make_flexible(
+        &mut self,
+        template: crate::dem::TemplateId,
+    ) -> Result<usize, crate::dem::FlexError> {
+        let turned = self.world.make_bodies_flexible(template)?;
+        self.rest.wake_in(&mut self.world);
+        Ok(turned)
     }
 
     /// Control tick [s]: a whole number of DEM steps.

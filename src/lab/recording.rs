@@ -184,20 +184,29 @@ pub fn stats(world: &World) -> StatsRecord {
     }
 }
 
-/// A snapshot of `world`'s particles and walls.
+/// A snapshot of `world`'s particles and walls. A flexible particle's beads are one body of
+/// the snapshot, its rigid template's, at the pose that best fits its beads
+/// ([`World::particle_pose`]); its spheres are the beads where they are.
 pub fn snapshot(world: &World) -> ParticleSnapshot {
     let s = &world.spheres;
     let b = &world.bodies;
     let v3 = |v: &crate::math::Vector| [v.x, v.y, v.z];
+    let particles = world.particles();
+    let owner = world.particle_of_bodies();
+    let poses: Vec<_> = particles.iter().map(|p| world.particle_pose(p)).collect();
+    // A sphere's index within its particle, from its body's and its index within the body.
+    let within = |body: u32, sphere: u32| {
+        let p = &particles[owner[body as usize] as usize];
+        b.first_sphere[body as usize] - b.first_sphere[p.first] + sphere
+    };
     ParticleSnapshot {
         positions: s.position.iter().map(v3).collect(),
         radii: s.radius.clone(),
-        body: s.body.clone(),
-        body_positions: b.position.iter().map(v3).collect(),
-        body_orientations: b
-            .orientation
+        body: s.body.iter().map(|&i| owner[i as usize]).collect(),
+        body_positions: poses.iter().map(|(c, _)| v3(c)).collect(),
+        body_orientations: poses
             .iter()
-            .map(|q| {
+            .map(|(_, q)| {
                 let q = q.quaternion();
                 [q.i, q.j, q.k, q.w]
             })
@@ -220,7 +229,7 @@ pub fn snapshot(world: &World) -> ParticleSnapshot {
                 force: v3(&w.force),
             })
             .collect(),
-        body_template: b.template.iter().map(|t| t.0).collect(),
+        body_template: particles.iter().map(|p| p.template.0).collect(),
         templates: world
             .templates
             .iter()
@@ -239,12 +248,14 @@ pub fn snapshot(world: &World) -> ParticleSnapshot {
             .iter()
             .map(|c| {
                 let (other, other_sphere) = match c.partner {
-                    ContactPartner::Sphere { body, sphere } => (body, Some(sphere)),
+                    ContactPartner::Sphere { body, sphere } => {
+                        (owner[body as usize], Some(within(body, sphere)))
+                    }
                     ContactPartner::Wall { wall } => (wall, None),
                 };
                 ContactSnapshot {
-                    body: c.body,
-                    sphere: c.sphere,
+                    body: owner[c.body as usize],
+                    sphere: within(c.body, c.sphere),
                     other,
                     other_sphere,
                     point: v3(&c.point),

@@ -476,6 +476,23 @@ pub(crate) fn register(
         Ok(map)
     });
     let s = session.clone();
+    let chains = shapes.clone();
+    engine.register_fn("make_flexible", move || -> Res<i64> {
+        let mut session = s.borrow_mut();
+        let mut turned = 0;
+        for (keyword, template) in &chains {
+            let t = &session.bench.world.templates[template.0 as usize];
+            if t.spheres.len() < 2 {
+                continue;
+            }
+            turned += match session.bench.make_flexible(*template) {
+                Ok(n) => n,
+                Err(e) => return fail(format!("make_flexible: {keyword}: {e}")),
+            };
+        }
+        Ok(turned as i64)
+    });
+    let s = session.clone();
     engine.register_fn(
         "place_hook",
         move |shape: &str, stiffness: Dynamic| -> Res<Map> {

@@ -83,11 +83,15 @@ pub fn turn_onto_supports(world: &mut World, reach: Real) -> Result<Turned, Stri
     // -x and the platen end to +x.
     let centre = vector(0.0, 0.0, 0.5 * (bottom + top));
     let turn = Rotation::from_axis_angle(&Vector::y_axis(), 0.5 * std::f64::consts::PI);
+    // Held by particle: a flexible particle's beads go with its centre.
+    let centres = particle_centres(world);
     let held: Vec<bool> = world
-        .bodies
-        .position
+        .particle_of_bodies()
         .iter()
-        .map(|p| p.x.hypot(p.y) <= reach)
+        .map(|&k| {
+            let p = centres[k as usize];
+            p.x.hypot(p.y) <= reach
+        })
         .collect();
     let s = &world.spheres;
     let d_min = 2.0 * world.min_radius();
@@ -211,7 +215,19 @@ pub fn place_hook(
             z * 1e3
         ));
     }
-    let body = world.add_body(template, material, BodyState::at(vector(0.0, 0.0, z)));
+    let first = world.add_body(template, material, BodyState::at(vector(0.0, 0.0, z)));
+    // A flexible hook is tied at its bead nearest its centre of mass.
+    let (body, mass) = match world.flex.shape_of(template) {
+        Some(k) => {
+            let shape = &world.flex.shapes[k];
+            let nearest = (0..shape.len())
+                .min_by(|&a, &b| shape.local[a].norm().total_cmp(&shape.local[b].norm()))
+                .unwrap_or(0);
+            let mass = shape.bead_mass * shape.len() as Real;
+            (BodyId(first.0 + nearest as u32), mass)
+        }
+        None => (first, world.bodies.mass[first.0 as usize]),
+    };
     let mut wire = Tether::new(
         "hook",
         body,
@@ -222,24 +238,31 @@ pub fn place_hook(
     );
     // Critically damped for the hook alone, so the hook on its wire does not ring (an
     // undamped wire goes slack twice a period when the pull starts).
-    wire.damping = 2.0 * (stiffness * world.bodies.mass[body.0 as usize]).sqrt();
+    wire.damping = 2.0 * (stiffness * mass).sqrt();
     world.tethers.push(wire);
     world.contacts.invalidate();
     world.touch();
     Ok(Hook { body, z, bed_top })
 }
 
-/// Bodies whose centre of mass is above `z` [m].
+/// The centre of mass of every particle [m] (a flexible particle's beads as one).
+fn particle_centres(world: &World) -> Vec<Vector> {
+    world
+        .particles()
+        .iter()
+        .map(|p| world.particle_motion(p).0)
+        .collect()
+}
+
+/// Particles whose centre of mass is above `z` [m].
 pub fn count_above(world: &World, z: Real) -> usize {
-    world.bodies.position.iter().filter(|p| p.z > z).count()
+    particle_centres(world).iter().filter(|p| p.z > z).count()
 }
 
 /// How many particles have their centre farther than `r` [m] from the vertical axis
 /// through the origin (the mould's): a column that bulges or leans once the mould is gone.
 pub fn count_beyond(world: &World, r: Real) -> usize {
-    world
-        .bodies
-        .position
+    particle_centres(world)
         .iter()
         .filter(|p| p.x * p.x + p.y * p.y > r * r)
         .count()

@@ -230,3 +230,89 @@ fn poured_flexible_z_are_bitwise_the_same_on_one_thread_and_two() {
     assert_eq!(one.state_hash(), two.state_hash());
     assert!(one.contacts.touching > 0, "the particles touch");
 }
+
+/// A bed of rigid Z and spheres on a floor, with a Z on a wire, turned flexible in place:
+/// the spheres stay where they are, the kinetic energy and momentum are those of the rigid
+/// bodies, every contact carries on with its overlap, each particle's beads share one
+/// contact group of their own, and the wire follows its particle.
+#[test]
+fn rigid_z_turned_flexible_carry_on_where_they_were() {
+    let mut world = World::new(WorldParams::default());
+    let grain = world
+        .add_material(material("resin", YOUNG, 0.5, 0.5))
+        .unwrap();
+    world.add_wall(Wall::new(
+        "floor",
+        WallShape::Plane {
+            normal: vector(0.0, 0.0, 1.0),
+        },
+        grain,
+        Vector::zeros(),
+    ));
+    let z = world.add_template(BodyTemplate::new(&Shape::z(D), 1170.0));
+    let ball = world.add_template(BodyTemplate::new(&Shape::sphere(2.0 * D), 1170.0));
+    let region = CylinderRegion {
+        base: Vector::zeros(),
+        radius: 0.02,
+        height: 0.05,
+    };
+    let mut p = PourParams::new(40, 3);
+    p.velocity = vector(0.0, 0.0, -0.5);
+    pour(&mut world, z, grain, &region, &p).unwrap();
+    let mut p = PourParams::new(20, 4);
+    p.velocity = vector(0.1, 0.0, -0.5);
+    pour(&mut world, ball, grain, &region, &p).unwrap();
+    let hooked = granlab::dem::BodyId(7);
+    assert_eq!(world.bodies.template[7], z);
+    let point = world.templates[z.0 as usize].spheres[3].centre;
+    world.tethers.push(granlab::dem::Tether::new(
+        "wire",
+        hooked,
+        point,
+        vector(0.0, 0.0, 0.2),
+        10.0,
+        1.0,
+    ));
+    let mut pipeline = Pipeline::new(1);
+    pipeline.run(&mut world, 40_000).unwrap();
+    let tied_at = world.spheres.position[world.bodies.first_sphere[7] as usize + 3];
+    let before = granlab::dem::contact_list(&world);
+    let (ke, positions) = (world.kinetic_energy(), world.spheres.position.clone());
+    let momentum: Vector = (0..world.bodies.len())
+        .map(|i| world.bodies.velocity[i] * world.bodies.mass[i])
+        .sum();
+    assert!(before.len() > 50 && ke > 0.0);
+    let turned = world.make_bodies_flexible(z).unwrap();
+    assert_eq!(turned, 40);
+    assert_eq!(world.particle_count(), 60);
+    assert_eq!(world.bodies.len(), 40 * 22 + 20);
+    assert_eq!(world.spheres.position, positions, "no sphere moved");
+    assert!(rel(world.kinetic_energy(), ke) < 1e-12, "kinetic energy");
+    let after_momentum: Vector = (0..world.bodies.len())
+        .map(|i| world.bodies.velocity[i] * world.bodies.mass[i])
+        .sum();
+    assert!((after_momentum - momentum).norm() < 1e-12 * momentum.norm().max(1e-12));
+    let after = granlab::dem::contact_list(&world);
+    assert_eq!(after.len(), before.len(), "every contact carries on");
+    for (a, b) in before.iter().zip(&after) {
+        assert_eq!(a.overlap, b.overlap);
+        assert_eq!(a.point, b.point);
+    }
+    // One group per particle, shared by all its spheres and by no other particle's.
+    let mut seen = std::collections::HashSet::new();
+    for p in world.particles() {
+        let s0 = world.bodies.first_sphere[p.first] as usize;
+        let g = world.spheres.group[s0];
+        assert!(seen.insert(g), "group {g} shared by two particles");
+        for b in p.first..p.first + p.count {
+            let s = world.bodies.first_sphere[b] as usize;
+            for k in s..s + world.bodies.sphere_count[b] as usize {
+                assert_eq!(world.spheres.group[k], g);
+            }
+        }
+    }
+    let wire = &world.tethers[0];
+    assert_eq!(world.bodies.position[wire.body.0 as usize], tied_at);
+    assert_eq!(wire.point, Vector::zeros());
+    pipeline.run(&mut world, 2000).unwrap();
+}

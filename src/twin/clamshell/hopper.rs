@@ -43,15 +43,14 @@ impl Clamshell {
         top
     }
 
-    /// Bodies centred beyond the mould radius plus the margin, or below the floor.
+    /// Particles centred beyond the mould radius plus the margin, or below the floor.
     pub(super) fn lost_count(&self, world: &World) -> usize {
         let reach = self.rig.radius + self.cfg.lost_margin;
         world
-            .bodies
-            .position
+            .particles()
             .iter()
             .filter(|p| {
-                let d = *p - self.rig.base;
+                let d = world.particle_motion(p).0 - self.rig.base;
                 d.x * d.x + d.y * d.y > reach * reach || d.z < 0.0
             })
             .count()
@@ -440,7 +439,7 @@ impl Clamshell {
             return;
         };
         let start = settling.start;
-        let n = world.bodies.len().max(1) as Real;
+        let n = world.particle_count().max(1) as Real;
         let ke = world.kinetic_energy() / n;
         let threshold = self.rig.settle_energy;
         let quiet = now + TIME_EPS >= settling.earliest && ke < threshold;

@@ -706,7 +706,7 @@ impl Twin for Clamshell {
         self.stream(world, now);
         self.watch(world, now);
         self.force = self.outward_force(world);
-        self.bodies = world.bodies.len();
+        self.bodies = world.particle_count();
         self.fill = self.fill_height(world);
         self.lost = self.lost_count(world);
         std::mem::take(&mut self.events)
@@ -733,7 +733,7 @@ impl Twin for Clamshell {
         if settling_cloud {
             stopped.push("the pour stops".to_string());
         }
-        self.bodies = world.bodies.len();
+        self.bodies = world.particle_count();
         self.fill = self.fill_height(world);
         self.lost = self.lost_count(world);
         let detail = format!("INTERLOCK: the simulation {cause}");
@@ -753,7 +753,7 @@ impl Twin for Clamshell {
             now,
             self.mould.code(),
             self.outward_force(world),
-            world.bodies.len() as Real,
+            world.particle_count() as Real,
             self.fill_height(world),
         ];
         si.iter().zip(&self.scale).map(|(x, s)| x / s).collect()
