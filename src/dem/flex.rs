@@ -494,6 +494,68 @@ impl FlexSet {
         out.energy = out.tasks.iter().map(|t| t.1).sum();
     }
 
+    /// Each particle's rate of rotation [rad/s], as a rigid body: `I^-1 L` with `L` the
+    /// beads' angular momentum about their centre of mass (`motion(b)`: position [m] and
+    /// velocity [m/s] of bead body `b`, `mass(b)` [kg], `spin(b)` its own moment of
+    /// inertia [kg m^2]) and `I` their inertia, the beads' own included (so that a
+    /// straight particle, whose beads' centres are on one line, has one too). Calls
+    /// `f(b, w)` for every bead, in body order.
+    pub(crate) fn rates(
+        &self,
+        motion: impl Fn(usize) -> (Vector, Vector),
+        mass: impl Fn(usize) -> (Real, Real),
+        mut f: impl FnMut(usize, Vector),
+    ) {
+        for p in &self.particles {
+            let n = self.shapes[p.shape as usize].len();
+            let first = p.first as usize;
+            let w = rigid_rate((first..first + n).map(|b| {
+                let (x, v) = motion(b);
+                let (m, i) = mass(b);
+                (x, v, m, i, Vector::zeros())
+            }))
+            .0;
+            for b in first..first + n {
+                f(b, w);
+            }
+        }
+    }
+
+    /// Moves the contacts' torques on each bead about its own centre to the particle as a
+    /// whole: the beads are welded into the particle, they do not roll on their own. With
+    /// `tau` the sum of those torques and `I` the particle's inertia (as in
+    /// [`FlexSet::rates`]), the particle's angular acceleration `alpha = I^-1 tau` is given
+    /// by forces `m_k alpha x a_k` on the beads (`a_k` from the centre of mass: no net force,
+    /// the torque `tau`); each bead's own torque becomes `I_b alpha`. With `kick`, the half
+    /// kick of `half` [s] the pass gave the beads is corrected to match.
+    pub(crate) fn weld_torques(&self, b: &mut super::world::BodySet, kick: bool, half: Real) {
+        for p in &self.particles {
+            let n = self.shapes[p.shape as usize].len();
+            let first = p.first as usize;
+            let range = first..first + n;
+            let (_, alpha, centre) = rigid_rate(range.clone().map(|k| {
+                (
+                    b.position[k],
+                    b.velocity[k],
+                    b.mass[k],
+                    b.inertia[k].x,
+                    b.torque[k],
+                )
+            }));
+            for k in range {
+                let force = (alpha * b.mass[k]).cross(&(b.position[k] - centre));
+                let own = alpha * b.inertia[k].x;
+                b.force[k] += force;
+                if kick {
+                    b.velocity[k] += force * (half * b.inv_mass[k]);
+                    b.angular_momentum[k] += (own - b.torque[k]) * half;
+                    b.angular_velocity[k] = b.angular_momentum[k] * b.inv_inertia[k].x;
+                }
+                b.torque[k] = own;
+            }
+        }
+    }
+
     /// Calls `f(body, force)` for every bead, in body order, with the forces of
     /// [`FlexSet::evaluate`].
     pub(crate) fn for_each_force(&self, forces: &FlexForces, mut f: impl FnMut(usize, Vector)) {
@@ -588,6 +650,38 @@ fn particle_forces(
         energy += 0.5 * stiff * delta * delta;
     }
     energy
+}
+
+/// For beads `(x, v, m, I_b, tau)`: the rate of rotation `I^-1 L` [rad/s], the angular
+/// acceleration `I^-1 sum tau` [rad/s^2] and the centre of mass [m], with `L` and `I` about
+/// the centre of mass, the beads' own inertia `I_b` included.
+fn rigid_rate(
+    beads: impl Iterator<Item = (Vector, Vector, Real, Real, Vector)> + Clone,
+) -> (Vector, Vector, Vector) {
+    let (mut mass, mut centre, mut velocity) = (0.0, Vector::zeros(), Vector::zeros());
+    for (x, v, m, _, _) in beads.clone() {
+        mass += m;
+        centre += x * m;
+        velocity += v * m;
+    }
+    if mass <= 0.0 {
+        return (Vector::zeros(), Vector::zeros(), Vector::zeros());
+    }
+    centre /= mass;
+    velocity /= mass;
+    let mut inertia = crate::math::Matrix::zeros();
+    let (mut l, mut tau) = (Vector::zeros(), Vector::zeros());
+    for (x, v, m, own, t) in beads {
+        let a = x - centre;
+        inertia +=
+            crate::math::Matrix::identity() * (m * a.norm_squared() + own) - a * a.transpose() * m;
+        l += a.cross(&(v - velocity)) * m;
+        tau += t;
+    }
+    match inertia.try_inverse() {
+        Some(inv) => (inv * l, inv * tau, centre),
+        None => (Vector::zeros(), Vector::zeros(), centre),
+    }
 }
 
 /// The dihedral angle [rad] of four points, in (-pi, pi], and its gradient with respect to

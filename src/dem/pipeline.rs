@@ -202,6 +202,8 @@ pub struct Pipeline {
     /// (what the contact pass seeds its sums with).
     flex: super::flex::FlexForces,
     bond_forces: Vec<Vector>,
+    /// Each bead's sphere and its particle's rate of rotation, for the pass's records.
+    bead_spins: Vec<(usize, Vector)>,
     /// Largest sphere displacement since the last list build, measured by the last drift
     /// or (see [`Pipeline::displacement_bound`]) bounded (None: measure it again).
     max_displacement: Option<Real>,
@@ -273,6 +275,7 @@ impl Pipeline {
             world_behind: false,
             flex: Default::default(),
             bond_forces: Vec::new(),
+            bead_spins: Vec::new(),
             max_displacement: None,
             displacement_bound: false,
             max_step: None,
@@ -427,9 +430,10 @@ impl Pipeline {
         }
         let interval = world.params.energy_check_interval;
         let check = interval > 0 && world.step.is_multiple_of(interval);
-        // The energy check reads the full-step velocities, and a tether's pull is added
-        // after the pass: those steps end without the next drift.
-        let drift = more && !check && world.tethers.is_empty();
+        // The energy check reads the full-step velocities, and a tether's pull and the
+        // welding of the beads' torques to their particles are added after the pass: those
+        // steps end without the next drift.
+        let drift = more && !check && world.tethers.is_empty() && world.flex.is_empty();
         self.forces(world, true, check, drift)?;
         self.stats.steps += 1;
         if check {
@@ -643,6 +647,23 @@ impl Pipeline {
                 &mut self.flex,
             );
             world.flex.energy = self.flex.energy;
+            // The beads turn with their particle: the contacts see each bead spin at its
+            // particle's rate of rotation.
+            let b = &world.bodies;
+            let mut spins = std::mem::take(&mut self.bead_spins);
+            spins.clear();
+            world.flex.rates(
+                |k| {
+                    let s = fs[k] as usize;
+                    (geo[s].x, kin[s].v)
+                },
+                |k| (b.mass[k], b.inertia[k].x),
+                |k, w| spins.push((fs[k] as usize, w)),
+            );
+            for &(s, w) in &spins {
+                self.kin[s] = self.kin[s].moved(self.kin[s].v, w);
+            }
+            self.bead_spins = spins;
             self.bond_forces.clear();
             self.bond_forces.resize(n, Vector::zeros());
             let ext = &mut self.bond_forces;
@@ -925,6 +946,9 @@ impl Pipeline {
             });
         }
         let half = 0.5 * dt;
+        if bonded {
+            world.flex.weld_torques(&mut world.bodies, kick, half);
+        }
         self.tethers(world, kick, half);
         if kick {
             for t in world.tethers.iter_mut() {

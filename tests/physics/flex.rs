@@ -314,5 +314,60 @@ fn rigid_z_turned_flexible_carry_on_where_they_were() {
     let wire = &world.tethers[0];
     assert_eq!(world.bodies.position[wire.body.0 as usize], tied_at);
     assert_eq!(wire.point, Vector::zeros());
+    let touching = world.contacts.touching;
+    pipeline.step(&mut world).unwrap();
+    assert_eq!(world.contacts.touching, touching, "the contacts carry on");
     pipeline.run(&mut world, 2000).unwrap();
+}
+
+/// A bed of rigid Z on a floor, turned flexible, moves on as the rigid bed does: its
+/// beads are welded into their particles (the contacts' torques on a bead turn the whole
+/// particle), so friction holds as it did. (Beads left to roll on their own, each contact's
+/// friction only spins its bead: the bed sank 1.7 times as fast as the rigid one.)
+#[test]
+fn a_bed_turned_flexible_moves_on_as_the_rigid_bed() {
+    let mut world = World::new(WorldParams {
+        dt: 1.58e-6,
+        viscous_damping: 200.0,
+        ..WorldParams::default()
+    });
+    let grain = world
+        .add_material(material("resin", 1e8, 0.5, 0.5))
+        .unwrap();
+    world.add_wall(Wall::new(
+        "floor",
+        WallShape::Plane {
+            normal: vector(0.0, 0.0, 1.0),
+        },
+        grain,
+        Vector::zeros(),
+    ));
+    let z = world.add_template(BodyTemplate::new(&Shape::z(D), 1170.0));
+    let region = CylinderRegion {
+        base: Vector::zeros(),
+        radius: 0.02,
+        height: 0.03,
+    };
+    pour(&mut world, z, grain, &region, &PourParams::new(60, 9)).unwrap();
+    let mut pipeline = Pipeline::new(1);
+    pipeline.run(&mut world, 200_000).unwrap();
+    world.params.viscous_damping = 0.0;
+    let centre = |w: &World| {
+        let b = &w.bodies;
+        (0..b.len())
+            .map(|i| b.mass[i] * b.position[i].z)
+            .sum::<Real>()
+            / w.total_mass()
+    };
+    let z0 = centre(&world);
+    let mut rigid = world.clone();
+    pipeline.run(&mut rigid, 2_000).unwrap();
+    world.make_bodies_flexible(z).unwrap();
+    pipeline.run(&mut world, 2_000).unwrap();
+    let (sink_rigid, sink_flex) = (z0 - centre(&rigid), z0 - centre(&world));
+    println!("sank {sink_rigid:.3e} m rigid, {sink_flex:.3e} m flexible");
+    assert!(
+        (sink_flex - sink_rigid).abs() < 0.3 * sink_rigid.abs() + 2e-6,
+        "sank {sink_rigid:.3e} m rigid, {sink_flex:.3e} m flexible"
+    );
 }
