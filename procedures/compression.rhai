@@ -7,7 +7,9 @@
 // The column is built soft (`young_build`, 10 MPa) and tested stiffer (`young`, 100 MPa).
 // strain_end is 5 % by default, not the lab's 10 %: a packing of these rigid clumps locks,
 // and past about 7 % its largest overlap passes the guard's fifth of a radius at any
-// modulus (docs/specimen.md has the measurements and the reason).
+// modulus (docs/specimen.md has the measurements and the reason). `particles=flexible`
+// lets the particles bend under the test's load (beads held by bonds, from the stiffening
+// on), the compliance rigid clumps lack.
 //
 // The lab compresses at a few mm/min; here the crosshead runs at `speed` (default
 // 600 mm/min, still quasi-static for these soft grains: the inertial number stays below

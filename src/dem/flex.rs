@@ -526,8 +526,9 @@ impl FlexSet {
     /// `tau` the sum of those torques and `I` the particle's inertia (as in
     /// [`FlexSet::rates`]), the particle's angular acceleration `alpha = I^-1 tau` is given
     /// by forces `m_k alpha x a_k` on the beads (`a_k` from the centre of mass: no net force,
-    /// the torque `tau`); each bead's own torque becomes `I_b alpha`. With `kick`, the half
-    /// kick of `half` [s] the pass gave the beads is corrected to match.
+    /// the torque `tau`), and the beads' own torques are taken off (a bead has no spin of
+    /// its own: each is given its particle's rate). With `kick`, the half kick of `half`
+    /// [s] the pass gave the beads is corrected to match.
     pub(crate) fn weld_torques(&self, b: &mut super::world::BodySet, kick: bool, half: Real) {
         for p in &self.particles {
             let n = self.shapes[p.shape as usize].len();
@@ -542,16 +543,27 @@ impl FlexSet {
                     b.torque[k],
                 )
             }));
-            for k in range {
+            for k in range.clone() {
                 let force = (alpha * b.mass[k]).cross(&(b.position[k] - centre));
-                let own = alpha * b.inertia[k].x;
                 b.force[k] += force;
+                b.torque[k] = Vector::zeros();
                 if kick {
                     b.velocity[k] += force * (half * b.inv_mass[k]);
-                    b.angular_momentum[k] += (own - b.torque[k]) * half;
-                    b.angular_velocity[k] = b.angular_momentum[k] * b.inv_inertia[k].x;
                 }
-                b.torque[k] = own;
+            }
+            // A bead has no spin of its own: it turns at its particle's rate.
+            let (w, _, _) = rigid_rate(range.clone().map(|k| {
+                (
+                    b.position[k],
+                    b.velocity[k],
+                    b.mass[k],
+                    b.inertia[k].x,
+                    Vector::zeros(),
+                )
+            }));
+            for k in range {
+                b.angular_velocity[k] = w;
+                b.angular_momentum[k] = w * b.inertia[k].x;
             }
         }
     }
