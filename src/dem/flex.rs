@@ -29,6 +29,16 @@
 //!   `E = k_phi (phi - phi0)^2 / 2`, `k_phi = G J / L`, `J = pi r^4 / 2`, `G = E / (2 (1 + nu))`,
 //!   `L` the backbone's length between the corners.
 //!
+//! The beads are welded into their particle: a bead has no spin of its own. For its
+//! contacts each bead spins at its particle's rate of rotation (`I^-1 L` of its beads), and
+//! the contacts' torques on a bead about its centre turn the particle as a whole
+//! ([`FlexSet::weld_torques`]). Left to roll on their own, beads let friction spin them
+//! instead of holding, and a column of such particles flows apart.
+//!
+//! The bonds' forces are seeded into the contact pass's sums of their beads, before the
+//! pairs' shares; the welding comes after the pass, so a world with flexible particles steps
+//! without the drift fused with the pass.
+//!
 //! Every stiffness follows the beads' contact material, read at each evaluation, so a change
 //! of modulus ([`super::World::set_young`]) stiffens the particle with its contacts: the
 //! particle bends as a rod of the contact material. Each term has a dashpot of damping ratio

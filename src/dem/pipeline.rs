@@ -22,8 +22,9 @@
 //! Within one [`Pipeline::run`], each step but the last goes on from a body's second half
 //! kick to the next step's first half kick and drift while the body is in cache (the same
 //! operations in the same order as two passes; see [`Pipeline::forces`]); a step that checks
-//! the energy balance, or that has tethers to pull, ends at its kick as [`Pipeline::step`]
-//! always does, so that the state between calls is always a whole step's.
+//! the energy balance, or that has tethers to pull or flexible particles to weld (see
+//! [`super::flex`]), ends at its kick as [`Pipeline::step`] always does, so that the state
+//! between calls is always a whole step's.
 
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Mutex, OnceLock, PoisonError, RwLock};
