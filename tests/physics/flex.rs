@@ -21,6 +21,24 @@ use super::support::{free_params, material, rel, DENSITY, POISSON};
 const D: Real = 1.3e-3;
 const YOUNG: Real = 1.0e7;
 
+/// An empty world of `params` with a floor at z = 0, and its one material (Young's modulus
+/// `young` [Pa], friction and restitution 0.5), the grains' and the floor's.
+fn on_a_floor(params: WorldParams, young: Real) -> (World, granlab::dem::MaterialId) {
+    let mut world = World::new(params);
+    let grain = world
+        .add_material(material("grain", young, 0.5, 0.5))
+        .unwrap();
+    world.add_wall(Wall::new(
+        "floor",
+        WallShape::Plane {
+            normal: vector(0.0, 0.0, 1.0),
+        },
+        grain,
+        Vector::zeros(),
+    ));
+    (world, grain)
+}
+
 #[test]
 fn a_chain_of_beads_on_two_supports_sags_as_a_beam() {
     let n = 21;
@@ -123,21 +141,13 @@ fn a_free_undamped_z_keeps_its_energy_and_momentum() {
 
 #[test]
 fn a_dropped_flexible_z_rests_in_its_shape() {
-    let mut world = World::new(WorldParams {
-        dt: 2e-6,
-        ..WorldParams::default()
-    });
-    let grain = world
-        .add_material(material("grain", YOUNG, 0.5, 0.5))
-        .unwrap();
-    world.add_wall(Wall::new(
-        "floor",
-        WallShape::Plane {
-            normal: vector(0.0, 0.0, 1.0),
+    let (mut world, grain) = on_a_floor(
+        WorldParams {
+            dt: 2e-6,
+            ..WorldParams::default()
         },
-        grain,
-        Vector::zeros(),
-    ));
+        YOUNG,
+    );
     let t = world.add_template(BodyTemplate::new(&Shape::z(D), DENSITY));
     world.make_flexible(t).unwrap();
     let tilt = granlab::math::Rotation::from_axis_angle(&Vector::x_axis(), 0.3);
@@ -192,18 +202,7 @@ fn a_step_too_long_for_the_bonds_is_refused() {
 }
 
 fn poured(threads: usize) -> World {
-    let mut world = World::new(WorldParams::default());
-    let grain = world
-        .add_material(material("resin", YOUNG, 0.5, 0.5))
-        .unwrap();
-    world.add_wall(Wall::new(
-        "floor",
-        WallShape::Plane {
-            normal: vector(0.0, 0.0, 1.0),
-        },
-        grain,
-        Vector::zeros(),
-    ));
+    let (mut world, grain) = on_a_floor(WorldParams::default(), YOUNG);
     let z = world.add_template(BodyTemplate::new(&Shape::z(D), 1170.0));
     world.make_flexible(z).unwrap();
     let region = CylinderRegion {
@@ -237,18 +236,7 @@ fn poured_flexible_z_are_bitwise_the_same_on_one_thread_and_two() {
 /// contact group of their own, and the wire follows its particle.
 #[test]
 fn rigid_z_turned_flexible_carry_on_where_they_were() {
-    let mut world = World::new(WorldParams::default());
-    let grain = world
-        .add_material(material("resin", YOUNG, 0.5, 0.5))
-        .unwrap();
-    world.add_wall(Wall::new(
-        "floor",
-        WallShape::Plane {
-            normal: vector(0.0, 0.0, 1.0),
-        },
-        grain,
-        Vector::zeros(),
-    ));
+    let (mut world, grain) = on_a_floor(WorldParams::default(), YOUNG);
     let z = world.add_template(BodyTemplate::new(&Shape::z(D), 1170.0));
     let ball = world.add_template(BodyTemplate::new(&Shape::sphere(2.0 * D), 1170.0));
     let region = CylinderRegion {
@@ -326,22 +314,14 @@ fn rigid_z_turned_flexible_carry_on_where_they_were() {
 /// friction only spins its bead: the bed sank 1.7 times as fast as the rigid one.)
 #[test]
 fn a_bed_turned_flexible_moves_on_as_the_rigid_bed() {
-    let mut world = World::new(WorldParams {
-        dt: 1.58e-6,
-        viscous_damping: 200.0,
-        ..WorldParams::default()
-    });
-    let grain = world
-        .add_material(material("resin", 1e8, 0.5, 0.5))
-        .unwrap();
-    world.add_wall(Wall::new(
-        "floor",
-        WallShape::Plane {
-            normal: vector(0.0, 0.0, 1.0),
+    let (mut world, grain) = on_a_floor(
+        WorldParams {
+            dt: 1.58e-6,
+            viscous_damping: 200.0,
+            ..WorldParams::default()
         },
-        grain,
-        Vector::zeros(),
-    ));
+        1e8,
+    );
     let z = world.add_template(BodyTemplate::new(&Shape::z(D), 1170.0));
     let region = CylinderRegion {
         base: Vector::zeros(),
