@@ -46,6 +46,10 @@ pub struct BenchArgs {
     /// last line).
     #[arg(long)]
     pub profile: bool,
+    /// Turn the settled bed's particles flexible (beads held by bonds, `World::make_bodies_flexible`)
+    /// before timing: the z-1000 scene only.
+    #[arg(long)]
+    pub flexible: bool,
 }
 
 fn cache_path(scene: BenchScene, seed: u64) -> Option<PathBuf> {
@@ -129,6 +133,19 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
             .map_err(|e| Failure::Io(format!("bench: writing {}: {e}", path.display())))?;
         crate::outln!("LAMMPS data file written to {}", path.display());
     }
+    if args.flexible {
+        let template = crate::dem::TemplateId(0);
+        if world.templates.first().is_none_or(|t| t.spheres.len() < 2) {
+            return Err(Failure::Input(format!(
+                "bench: --flexible needs a scene of particles made of several spheres (z-1000), not {}",
+                scene.name()
+            )));
+        }
+        let turned = world
+            .make_bodies_flexible(template)
+            .map_err(|e| Failure::Run(format!("bench: making {} flexible: {e}", scene.name())))?;
+        crate::outln!("{turned} particles made flexible");
+    }
     let n = world.spheres.len();
     let (rebuilds0, renewals0) = (pipeline.stats.rebuilds, pipeline.stats.near_renewals);
     pipeline.profile = args.profile;
@@ -154,13 +171,14 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
     if args.profile {
         let p = pipeline.stats.phases;
         let per = |d: std::time::Duration| d.as_secs_f64() * 1e9 / (n as f64 * args.steps as f64);
-        let timed = p.kick_drift + p.rebuild + p.contacts + p.bodies;
+        let timed = p.kick_drift + p.rebuild + p.contacts + p.bodies + p.bonds;
         crate::outln!(
-            "ns_per_sphere_step: kick_drift={:.1} rebuild={:.1} contacts={:.1} bodies={:.1} other={:.1}",
+            "ns_per_sphere_step: kick_drift={:.1} rebuild={:.1} contacts={:.1} bodies={:.1} bonds={:.1} other={:.1}",
             per(p.kick_drift),
             per(p.rebuild),
             per(p.contacts),
             per(p.bodies),
+            per(p.bonds),
             per(std::time::Duration::from_secs_f64(wall).saturating_sub(timed))
         );
     }

@@ -48,6 +48,8 @@
 //! bending, `16 k_b / m`) bounds the step: velocity Verlet needs `omega dt < 2`; the engine
 //! refuses a step with `omega dt > 1` ([`FlexSet::step_limit`]).
 
+use std::ops::Range;
+
 use rayon::prelude::*;
 
 use crate::math::{Real, Vector};
@@ -386,6 +388,17 @@ struct Stiffness {
     shear: Real,
 }
 
+/// One task's share of [`FlexForces`].
+#[derive(Debug, Default)]
+struct FlexTask {
+    /// The forces on its particles' beads, one after another [N].
+    forces: Vec<Vector>,
+    /// Each particle's rate of rotation as a rigid body [rad/s].
+    rates: Vec<Vector>,
+    /// The bonds' elastic energy [J].
+    energy: Real,
+}
+
 /// The flexible particles of a world and the shapes they are made from.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FlexSet {
@@ -414,9 +427,8 @@ impl Default for FlexSet {
 /// The bonds' forces on the beads: scratch of the step, reused from step to step.
 #[derive(Debug, Default)]
 pub(crate) struct FlexForces {
-    /// Per task: the forces on its particles' beads, one after another, and their elastic
-    /// energy [J].
-    pub tasks: Vec<(Vec<Vector>, Real)>,
+    /// Per task of [`PARTICLES_PER_TASK`] particles.
+    tasks: Vec<FlexTask>,
     /// Total elastic energy [J].
     pub energy: Real,
 }
@@ -459,11 +471,15 @@ impl FlexSet {
     }
 
     /// The forces of every particle's bonds into `out` (its buffers reused from call to
-    /// call), with `motion(b)` the position [m] and velocity [m/s] of bead body `b` and
-    /// `material(b)` its contact material.
+    /// call), and each particle's rate of rotation as a rigid body (`I^-1 L`, see
+    /// [`rigid_rate`]: the rate its beads spin at for the contacts), with `motion(b)` the
+    /// position [m] and velocity [m/s] of bead body `b`, `mass(b)` its mass [kg] and own
+    /// moment of inertia [kg m^2], and `material(b)` its contact material. In parallel over
+    /// tasks of [`PARTICLES_PER_TASK`] particles.
     pub(crate) fn evaluate(
         &self,
         motion: impl Fn(usize) -> (Vector, Vector) + Sync,
+        mass: impl Fn(usize) -> (Real, Real) + Sync,
         material: impl Fn(usize) -> MaterialId + Sync,
         materials: &MaterialSet,
         out: &mut FlexForces,
@@ -476,122 +492,152 @@ impl FlexSet {
         self.particles
             .par_chunks(PARTICLES_PER_TASK)
             .zip(out.tasks.par_iter_mut())
-            .for_each(|(ps, (forces, energy))| {
-                forces.clear();
-                *energy = 0.0;
-                let (mut x, mut v) = (Vec::new(), Vec::new());
+            .for_each(|(ps, task)| {
+                task.forces.clear();
+                task.rates.clear();
+                task.energy = 0.0;
+                let (mut x, mut v, mut m) = (Vec::new(), Vec::new(), Vec::new());
                 for p in ps {
                     let shape = &self.shapes[p.shape as usize];
                     let first = p.first as usize;
                     let n = shape.len();
-                    let m = materials.get(material(first));
+                    let mat = materials.get(material(first));
                     let k = Stiffness {
-                        young: m.young,
-                        shear: m.young / (2.0 * (1.0 + m.poisson)),
+                        young: mat.young,
+                        shear: mat.young / (2.0 * (1.0 + mat.poisson)),
                     };
                     x.clear();
                     v.clear();
+                    m.clear();
                     for b in first..first + n {
                         let (xb, vb) = motion(b);
                         x.push(xb);
                         v.push(vb);
+                        m.push(mass(b));
                     }
-                    let base = forces.len();
-                    forces.resize(base + n, Vector::zeros());
-                    *energy += particle_forces(shape, &x, &v, k, zeta, &mut forces[base..]);
+                    let base = task.forces.len();
+                    task.forces.resize(base + n, Vector::zeros());
+                    task.energy +=
+                        particle_forces(shape, &x, &v, k, zeta, &mut task.forces[base..]);
+                    let beads = (0..n).map(|q| (x[q], v[q], m[q].0, m[q].1, Vector::zeros()));
+                    task.rates.push(rigid_rate(beads).rate);
                 }
             });
-        out.energy = out.tasks.iter().map(|t| t.1).sum();
+        out.energy = out.tasks.iter().map(|t| t.energy).sum();
     }
 
-    /// Each particle's rate of rotation [rad/s], as a rigid body: `I^-1 L` with `L` the
-    /// beads' angular momentum about their centre of mass (`motion(b)`: position [m] and
-    /// velocity [m/s] of bead body `b`, `mass(b)` [kg], `spin(b)` its own moment of
-    /// inertia [kg m^2]) and `I` their inertia, the beads' own included (so that a
-    /// straight particle, whose beads' centres are on one line, has one too). Calls
-    /// `f(b, w)` for every bead, in body order.
-    pub(crate) fn rates(
-        &self,
-        motion: impl Fn(usize) -> (Vector, Vector),
-        mass: impl Fn(usize) -> (Real, Real),
-        mut f: impl FnMut(usize, Vector),
-    ) {
-        for p in &self.particles {
-            let n = self.shapes[p.shape as usize].len();
-            let first = p.first as usize;
-            let w = rigid_rate((first..first + n).map(|b| {
-                let (x, v) = motion(b);
-                let (m, i) = mass(b);
-                (x, v, m, i, Vector::zeros())
-            }))
-            .0;
-            for b in first..first + n {
-                f(b, w);
-            }
-        }
+    /// The bodies of each task's particles (as [`FlexSet::evaluate`] deals them), in
+    /// ascending order: from the first particle's first bead to the last one's last.
+    pub(crate) fn task_bodies(&self) -> Vec<Range<usize>> {
+        self.particles
+            .chunks(PARTICLES_PER_TASK)
+            .map(|ps| {
+                let last = ps[ps.len() - 1];
+                ps[0].first as usize
+                    ..last.first as usize + self.shapes[last.shape as usize].len()
+            })
+            .collect()
     }
 
     /// Moves the contacts' torques on each bead about its own centre to the particle as a
     /// whole: the beads are welded into the particle, they do not roll on their own. With
     /// `tau` the sum of those torques and `I` the particle's inertia (as in
-    /// [`FlexSet::rates`]), the particle's angular acceleration `alpha = I^-1 tau` is given
-    /// by forces `m_k alpha x a_k` on the beads (`a_k` from the centre of mass: no net force,
-    /// the torque `tau`), and the beads' own torques are taken off (a bead has no spin of
-    /// its own: each is given its particle's rate). With `kick`, the half kick of `half`
-    /// [s] the pass gave the beads is corrected to match.
+    /// [`rigid_rate`]), the particle's angular acceleration `alpha = I^-1 tau` is given by
+    /// forces `m_k alpha x a_k` on the beads (`a_k` from the centre of mass: no net force,
+    /// the torque `tau`), and the beads' own torques are taken off. With `kick`, the half
+    /// kick of `half` [s] the pass gave the beads is corrected to match: each bead's
+    /// velocity changes by `half alpha x a_k`, the particle's angular momentum by `half
+    /// I_c alpha` (`I_c` the inertia of the beads' centres). A bead has no spin of its own:
+    /// each is given its particle's rate after the correction, `I^-1 L`. In parallel over
+    /// the tasks' bodies.
     pub(crate) fn weld_torques(&self, b: &mut super::world::BodySet, kick: bool, half: Real) {
-        for p in &self.particles {
-            let n = self.shapes[p.shape as usize].len();
-            let first = p.first as usize;
-            let range = first..first + n;
-            let (_, alpha, centre) = rigid_rate(range.clone().map(|k| {
-                (
-                    b.position[k],
-                    b.velocity[k],
-                    b.mass[k],
-                    b.inertia[k].x,
-                    b.torque[k],
-                )
-            }));
-            for k in range.clone() {
-                let force = (alpha * b.mass[k]).cross(&(b.position[k] - centre));
-                b.force[k] += force;
-                b.torque[k] = Vector::zeros();
-                if kick {
-                    b.velocity[k] += force * (half * b.inv_mass[k]);
+        let ranges = self.task_bodies();
+        let super::world::BodySet {
+            position,
+            velocity,
+            mass,
+            inv_mass,
+            inertia,
+            force,
+            torque,
+            angular_velocity,
+            angular_momentum,
+            ..
+        } = b;
+        let (position, mass, inv_mass, inertia) = (&*position, &*mass, &*inv_mass, &*inertia);
+        let slices = (
+            split_ranges(velocity, &ranges),
+            split_ranges(force, &ranges),
+            split_ranges(torque, &ranges),
+            split_ranges(angular_velocity, &ranges),
+            split_ranges(angular_momentum, &ranges),
+        );
+        slices
+            .into_par_iter()
+            .zip(ranges.par_iter())
+            .zip(self.particles.par_chunks(PARTICLES_PER_TASK))
+            .for_each(|(((velocity, force, torque, spin, momentum), range), ps)| {
+                for p in ps {
+                    let first = p.first as usize;
+                    let beads = first..first + self.shapes[p.shape as usize].len();
+                    let local = beads.start - range.start..beads.end - range.start;
+                    let r = rigid_rate(beads.clone().zip(local.clone()).map(|(k, q)| {
+                        (position[k], velocity[q], mass[k], inertia[k].x, torque[q])
+                    }));
+                    let rate = if kick {
+                        let centres = r.inertia - crate::math::Matrix::identity() * r.own;
+                        r.inverse * (r.momentum + centres * r.acceleration * half)
+                    } else {
+                        r.rate
+                    };
+                    for (k, q) in beads.zip(local) {
+                        let f = (r.acceleration * mass[k]).cross(&(position[k] - r.centre));
+                        force[q] += f;
+                        torque[q] = Vector::zeros();
+                        if kick {
+                            velocity[q] += f * (half * inv_mass[k]);
+                        }
+                        spin[q] = rate;
+                        momentum[q] = rate * inertia[k].x;
+                    }
                 }
-            }
-            // A bead has no spin of its own: it turns at its particle's rate.
-            let (w, _, _) = rigid_rate(range.clone().map(|k| {
-                (
-                    b.position[k],
-                    b.velocity[k],
-                    b.mass[k],
-                    b.inertia[k].x,
-                    Vector::zeros(),
-                )
-            }));
-            for k in range {
-                b.angular_velocity[k] = w;
-                b.angular_momentum[k] = w * b.inertia[k].x;
-            }
-        }
+            });
     }
 
-    /// Calls `f(body, force)` for every bead, in body order, with the forces of
-    /// [`FlexSet::evaluate`].
-    pub(crate) fn for_each_force(&self, forces: &FlexForces, mut f: impl FnMut(usize, Vector)) {
-        for (ps, (out, _)) in self.particles.chunks(PARTICLES_PER_TASK).zip(&forces.tasks) {
-            let mut k = 0;
-            for p in ps {
-                let n = self.shapes[p.shape as usize].len();
-                for (i, force) in out[k..k + n].iter().enumerate() {
-                    f(p.first as usize + i, *force);
-                }
-                k += n;
+    /// Calls `f(body, force, rate)` for every bead of task `t` (of
+    /// [`FlexSet::task_bodies`]), in body order, with the forces and the particle's rate of
+    /// rotation of [`FlexSet::evaluate`].
+    pub(crate) fn for_each_bead_of(
+        &self,
+        forces: &FlexForces,
+        t: usize,
+        mut f: impl FnMut(usize, Vector, Vector),
+    ) {
+        let task = &forces.tasks[t];
+        let ps = self.particles.chunks(PARTICLES_PER_TASK).nth(t).unwrap_or(&[]);
+        let mut k = 0;
+        for (p, rate) in ps.iter().zip(&task.rates) {
+            let n = self.shapes[p.shape as usize].len();
+            for (i, force) in task.forces[k..k + n].iter().enumerate() {
+                f(p.first as usize + i, *force, *rate);
             }
+            k += n;
         }
     }
+}
+
+/// `v` cut into the pieces `ranges` name (ascending, disjoint, within `v`).
+pub(crate) fn split_ranges<'a, T>(mut v: &'a mut [T], ranges: &[Range<usize>]) -> Vec<&'a mut [T]> {
+    let mut out = Vec::with_capacity(ranges.len());
+    let mut at = 0;
+    for r in ranges {
+        let (_, rest) = std::mem::take(&mut v).split_at_mut(r.start - at);
+        let (piece, rest) = rest.split_at_mut(r.end - r.start);
+        out.push(piece);
+        v = rest;
+        at = r.end;
+    }
+    out
 }
 
 /// Adds the forces of one particle's bonds to `out` (one per bead); returns their elastic
@@ -674,36 +720,64 @@ fn particle_forces(
     energy
 }
 
-/// For beads `(x, v, m, I_b, tau)`: the rate of rotation `I^-1 L` [rad/s], the angular
-/// acceleration `I^-1 sum tau` [rad/s^2] and the centre of mass [m], with `L` and `I` about
-/// the centre of mass, the beads' own inertia `I_b` included.
-fn rigid_rate(
-    beads: impl Iterator<Item = (Vector, Vector, Real, Real, Vector)> + Clone,
-) -> (Vector, Vector, Vector) {
+/// What [`rigid_rate`] finds of a particle's beads.
+struct Rigid {
+    /// Rate of rotation `I^-1 L` [rad/s].
+    rate: Vector,
+    /// Angular acceleration `I^-1 sum tau` [rad/s^2].
+    acceleration: Vector,
+    /// Centre of mass [m].
+    centre: Vector,
+    /// Angular momentum `L` about the centre of mass [kg m^2/s].
+    momentum: Vector,
+    /// Inertia `I` about the centre of mass, the beads' own included [kg m^2].
+    inertia: crate::math::Matrix,
+    /// `I^-1` (zero where `I` is singular).
+    inverse: crate::math::Matrix,
+    /// The sum of the beads' own moments of inertia [kg m^2].
+    own: Real,
+}
+
+/// For beads `(x, v, m, I_b, tau)`: the rate of rotation, angular acceleration and centre
+/// of mass, with `L` and `I` about the centre of mass, the beads' own inertia `I_b`
+/// included (so that a straight particle, whose beads' centres are on one line, has one).
+fn rigid_rate(beads: impl Iterator<Item = (Vector, Vector, Real, Real, Vector)> + Clone) -> Rigid {
     let (mut mass, mut centre, mut velocity) = (0.0, Vector::zeros(), Vector::zeros());
     for (x, v, m, _, _) in beads.clone() {
         mass += m;
         centre += x * m;
         velocity += v * m;
     }
+    let mut r = Rigid {
+        rate: Vector::zeros(),
+        acceleration: Vector::zeros(),
+        centre: Vector::zeros(),
+        momentum: Vector::zeros(),
+        inertia: crate::math::Matrix::zeros(),
+        inverse: crate::math::Matrix::zeros(),
+        own: 0.0,
+    };
     if mass <= 0.0 {
-        return (Vector::zeros(), Vector::zeros(), Vector::zeros());
+        return r;
     }
     centre /= mass;
     velocity /= mass;
-    let mut inertia = crate::math::Matrix::zeros();
-    let (mut l, mut tau) = (Vector::zeros(), Vector::zeros());
+    r.centre = centre;
+    let mut tau = Vector::zeros();
     for (x, v, m, own, t) in beads {
         let a = x - centre;
-        inertia +=
+        r.inertia +=
             crate::math::Matrix::identity() * (m * a.norm_squared() + own) - a * a.transpose() * m;
-        l += a.cross(&(v - velocity)) * m;
+        r.own += own;
+        r.momentum += a.cross(&(v - velocity)) * m;
         tau += t;
     }
-    match inertia.try_inverse() {
-        Some(inv) => (inv * l, inv * tau, centre),
-        None => (Vector::zeros(), Vector::zeros(), centre),
+    if let Some(inv) = r.inertia.try_inverse() {
+        r.inverse = inv;
+        r.rate = inv * r.momentum;
+        r.acceleration = inv * tau;
     }
+    r
 }
 
 /// The dihedral angle [rad] of four points, in (-pi, pi], and its gradient with respect to

@@ -203,8 +203,6 @@ pub struct Pipeline {
     /// (what the contact pass seeds its sums with).
     flex: super::flex::FlexForces,
     bond_forces: Vec<Vector>,
-    /// Each bead's sphere and its particle's rate of rotation, for the pass's records.
-    bead_spins: Vec<(usize, Vector)>,
     /// Largest sphere displacement since the last list build, measured by the last drift
     /// or (see [`Pipeline::displacement_bound`]) bounded (None: measure it again).
     max_displacement: Option<Real>,
@@ -276,7 +274,6 @@ impl Pipeline {
             world_behind: false,
             flex: Default::default(),
             bond_forces: Vec::new(),
-            bead_spins: Vec::new(),
             max_displacement: None,
             displacement_bound: false,
             max_step: None,
@@ -638,39 +635,42 @@ impl Pipeline {
             let t = tick(self.profile);
             let (fs, geo, kin) = (&world.bodies.first_sphere, &self.geo, &self.kin);
             let material = &world.spheres.material;
+            let b = &world.bodies;
             world.flex.evaluate(
-                |b| {
-                    let s = fs[b] as usize;
+                |k| {
+                    let s = fs[k] as usize;
                     (geo[s].x, kin[s].v)
                 },
-                |b| material[fs[b] as usize],
+                |k| (b.mass[k], b.inertia[k].x),
+                |k| material[fs[k] as usize],
                 &world.materials,
                 &mut self.flex,
             );
             world.flex.energy = self.flex.energy;
             // The beads turn with their particle: the contacts see each bead spin at its
             // particle's rate of rotation.
-            let b = &world.bodies;
-            let mut spins = std::mem::take(&mut self.bead_spins);
-            spins.clear();
-            world.flex.rates(
-                |k| {
-                    let s = fs[k] as usize;
-                    (geo[s].x, kin[s].v)
-                },
-                |k| (b.mass[k], b.inertia[k].x),
-                |k, w| spins.push((fs[k] as usize, w)),
-            );
-            for &(s, w) in &spins {
-                self.kin[s] = self.kin[s].moved(self.kin[s].v, w);
-            }
-            self.bead_spins = spins;
-            self.bond_forces.clear();
+            // Written in parallel, each task's beads by the thread that found them (their
+            // lines are in that core's cache).
             self.bond_forces.resize(n, Vector::zeros());
-            let ext = &mut self.bond_forces;
-            world
-                .flex
-                .for_each_force(&self.flex, |b, f| ext[fs[b] as usize] = f);
+            let bodies = world.flex.task_bodies();
+            let spheres: Vec<_> = bodies
+                .iter()
+                .map(|r| fs[r.start] as usize..fs[r.end - 1] as usize + 1)
+                .collect();
+            let ext = super::flex::split_ranges(&mut self.bond_forces, &spheres);
+            let kin = super::flex::split_ranges(&mut self.kin, &spheres);
+            let (flex, forces) = (&world.flex, &self.flex);
+            (ext, kin)
+                .into_par_iter()
+                .zip(spheres.par_iter())
+                .enumerate()
+                .for_each(|(t, ((ext, kin), range))| {
+                    flex.for_each_bead_of(forces, t, |k, f, w| {
+                        let s = fs[k] as usize - range.start;
+                        ext[s] = f;
+                        kin[s] = kin[s].moved(kin[s].v, w);
+                    });
+                });
             tock(t, &mut self.stats.phases.bonds);
         }
         let nw = world.walls.len();
