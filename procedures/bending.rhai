@@ -29,6 +29,7 @@ fn params() {
         friction: #{ value: 0.5, min: 0.0, max: 2.0, doc: "friction coefficient of the grains (on each other and on the platens)" },
         particles: #{ value: "rigid", choices: ["rigid", "flexible"], doc: "particle model: rigid clumps of spheres, or flexible (each sphere a bead, held in the shape by bonds that bend and twist at the grains' modulus; docs/specimen.md)" },
         young: #{ value: 100.0, min: 1.0, max: 10000.0, doc: "Young's modulus of the grains in the test [MPa]; the DEM step shrinks as 1/sqrt(E)" },
+        young_lab: #{ value: 1260.0, min: 0.0, max: 100000.0, doc: "Young's modulus of the lab's particles [MPa] (printed resin, 1260 +/- 120): with flexible particles, gravity in the test is scaled by young / young_lab, so that the column's weight bears on the softer model as on the lab's (0: the full weight; docs/specimen.md)" },
         young_build: #{ value: 10.0, min: 0.0, max: 10000.0, doc: "Young's modulus of the grains while the column is built (pour, pre-strain, un-mould) [MPa] (0: young); stiffened to young, without a kick, once the column stands" },
         trials: #{ value: 1, min: 1, max: 100, doc: "runs, seeds seed, seed + 1, ... (one recording each)" },
     }
@@ -55,7 +56,9 @@ command("instron", "FIXT BEND");
 stage("bending");
 let depth = col.diameter_mm / 2.0;
 let touch = column::approach(PARAMS, turned.top_mm + 2.0);
-mark("test_start", #{ test: "bending" });
+// Gravity in the test, as a fraction of 9.81 m/s^2 (column::lighten).
+let gravity = if PARAMS.particles == "flexible" && PARAMS.young_lab > PARAMS.young { PARAMS.young / PARAMS.young_lab } else { 1.0 };
+mark("test_start", #{ test: "bending", gravity: gravity, young_mpa: PARAMS.young });
 command("instron", "EXT:ZERO");
 command("instron", "TEST:END:CLE");
 command("instron", `TEST:END:EXT ${depth}`);

@@ -4,12 +4,16 @@
 // the Instron's telemetry; the analyses fit it for eps <= 0.05. A column that does not
 // stand once the mould is gone is a failed specimen: there is nothing to compress.
 //
-// The column is built soft (`young_build`, 10 MPa) and tested stiffer (`young`, 100 MPa).
-// strain_end is 5 % by default, not the lab's 10 %: a packing of these rigid clumps locks,
-// and past about 7 % its largest overlap passes the guard's fifth of a radius at any
-// modulus (docs/specimen.md has the measurements and the reason). `particles=flexible`
-// lets the particles bend under the test's load (beads held by bonds, from the stiffening
-// on), the compliance rigid clumps lack.
+// The column is built soft (`young_build`, 10 MPa) of rigid particles, and tested stiffer
+// (`young`, 100 MPa) with the particles flexible (beads held by bonds that bend at the
+// grains' modulus, from the stiffening on), to the lab's 10 % (SPEC section 2; 20 % for
+// printed particles with `strain_end=20`). `particles=rigid` keeps them rigid clumps: a
+// packing of those locks, and past about 7 % its largest overlap passes the guard's fifth
+// of a radius at any modulus (docs/specimen.md has the measurements and the reason), so
+// run them to 5 % at most. With flexible particles, gravity in the test is scaled by
+// young / young_lab (column::lighten), so that the soft model's weight bears on its
+// stiffness as the lab's does on the 1260 MPa resin: the test's stresses times
+// young_lab / young are the lab's.
 //
 // The lab compresses at a few mm/min; here the crosshead runs at `speed` (default
 // 600 mm/min, still quasi-static for these soft grains: the inertial number stays below
@@ -28,7 +32,7 @@ fn params() {
         seed: #{ value: 1, min: 0, max: 2000000, doc: "seed of the pour" },
         tilt: #{ value: 20.0, min: 0.0, max: 90.0, doc: "largest tilt of a poured particle from lying flat [deg] (90: any orientation)" },
         eps0: #{ value: 0.03, min: 0.0, max: 0.3, doc: "pre-strain (fraction of the initial height)" },
-        strain_end: #{ value: 5.0, min: 0.1, max: 50.0, doc: "strain at which compression ends [%], counted from the un-moulding (past about 7 % the overlap guard ends the run: docs/specimen.md)" },
+        strain_end: #{ value: 10.0, min: 0.1, max: 50.0, doc: "strain at which compression ends [%], counted from the re-seat after un-moulding (rigid particles: past about 7 % the overlap guard ends the run, docs/specimen.md)" },
         speed: #{ value: 600.0, min: 0.001, max: 1000.0, doc: "crosshead speed [mm/min]" },
         lab_speed: #{ value: 5.0, min: 0.001, max: 1000.0, doc: "the lab protocol's crosshead speed [mm/min]" },
         touch_load: #{ value: 0.002, min: 0.0, max: 100.0, doc: "load that marks first contact with the packing [N]" },
@@ -38,8 +42,9 @@ fn params() {
         time_scale: #{ value: 120.0, min: 1.0, max: 1e6, doc: "speed / lab_speed (recorded for the validator)" },
         rig: #{ value: "full", choices: ["full", "small"], doc: "rig size: full (50 x 100 mm mould) or small (30 x 60 mm: too narrow for a Z column to stand)" },
         friction: #{ value: 0.5, min: 0.0, max: 2.0, doc: "friction coefficient of the grains (on each other and on the platens)" },
-        particles: #{ value: "rigid", choices: ["rigid", "flexible"], doc: "particle model: rigid clumps of spheres, or flexible (each sphere a bead, held in the shape by bonds that bend and twist at the grains' modulus; docs/specimen.md)" },
+        particles: #{ value: "flexible", choices: ["rigid", "flexible"], doc: "particle model in the test: rigid clumps of spheres, or flexible (each sphere a bead, held in the shape by bonds that bend and twist at the grains' modulus, from the stiffening on; docs/specimen.md)" },
         young: #{ value: 100.0, min: 1.0, max: 10000.0, doc: "Young's modulus of the grains in the test [MPa]; the DEM step shrinks as 1/sqrt(E)" },
+        young_lab: #{ value: 1260.0, min: 0.0, max: 100000.0, doc: "Young's modulus of the lab's particles [MPa] (printed resin, 1260 +/- 120): with flexible particles, gravity in the test is scaled by young / young_lab, so that the column's weight bears on the softer model as on the lab's (0: the full weight; docs/specimen.md)" },
         young_build: #{ value: 10.0, min: 0.0, max: 10000.0, doc: "Young's modulus of the grains while the column is built (pour, pre-strain, un-mould) [MPa] (0: young); stiffened to young, without a kick, once the column stands" },
         trials: #{ value: 1, min: 1, max: 100, doc: "runs, seeds seed, seed + 1, ... (one recording each)" },
     }
@@ -55,7 +60,9 @@ if !col.standing {
     return;
 }
 stage("compression");
-mark("test_start", #{ test: "compression" });
+// Gravity in the test, as a fraction of 9.81 m/s^2 (column::lighten).
+let gravity = if PARAMS.particles == "flexible" && PARAMS.young_lab > PARAMS.young { PARAMS.young / PARAMS.young_lab } else { 1.0 };
+mark("test_start", #{ test: "compression", gravity: gravity, young_mpa: PARAMS.young });
 command("instron", "STR:RES");
 command("instron", "TEST:END:CLE");
 command("instron", `TEST:END:STR ${PARAMS.strain_end}`);

@@ -256,7 +256,7 @@ fn build(p) {
     column.seated_mm = free.height_mm;
     column.spread = free.spread;
     if free.standing {
-        stiffen(p);
+        column.settled_mm = stiffen(p, column);
     } else {
         let platen = if free.found {
             `found it ${fixed(free.sag_mm, 2)} mm lower`
@@ -269,16 +269,20 @@ fn build(p) {
 }
 
 /// Stiffens the grains from PARAMS.young_build to PARAMS.young (if they differ) on the
-/// standing column, over 50 ms so that the change injects no energy (`set_young`). The platen
-/// is lifted 1 mm clear first, so that the column, whose contacts relax as the grains
-/// stiffen, expands freely instead of pressing on it (held in place, it would start the
-/// test preloaded, its largest overlap 0.03 r higher at every strain), and then re-seated
-/// at PARAMS.speed to PARAMS.touch_load.
-fn stiffen(p) {
+/// standing column, over 50 ms so that the change injects no energy (`set_young`), and
+/// makes the particles flexible (PARAMS.particles "flexible"). The platen is lifted 1 mm
+/// clear first, so that the column, whose contacts relax as the grains stiffen, expands
+/// freely instead of pressing on it (held in place, it would start the test preloaded, its
+/// largest overlap 0.03 r higher at every strain), and then re-seated at PARAMS.speed to
+/// PARAMS.touch_load. A flexible column sags under its own weight (its particles bend):
+/// the platen waits until the column's top has come to rest before it re-seats, at most
+/// PARAMS.sag_max of the column's height (`column` is what `prestrain` returned). Returns
+/// how far the top sank while it waited [mm] (0 for rigid particles).
+fn stiffen(p, column) {
     let flexible = "particles" in p && p.particles == "flexible";
-    if !("young_build" in p) || p.young_build <= 0.0 || p.young_build == p.young {
-        if flexible { bend(p); }
-        return;
+    let soft = !("young_build" in p) || p.young_build <= 0.0 || p.young_build == p.young;
+    if soft && !flexible {
+        return 0.0;
     }
     let top = query_num("instron", "CROS:POS?");
     command("instron", "TEST:END:CLE");
@@ -289,14 +293,68 @@ fn stiffen(p) {
     command("instron", "TEST:STAR");
     query("instron", "*OPC?");
     command("instron", "CROS:DIR DOWN");
-    let stiffened = set_young(p.young);
-    log(`grains stiffened from ${p.young_build} to ${p.young} MPa over 50 ms: kinetic energy ${fixed(stiffened.ke_before_uj, 4)} uJ before, at most ${fixed(stiffened.ke_peak_uj, 4)} uJ while stiffening (${fixed(stiffened.energy_uj, 4)} uJ of elastic energy added in steps as the contacts stood); step ${fixed(stiffened.dt_us, 3)} us`);
-    if flexible { bend(p); }
-    let reason = reseat(p, 3.0);
+    if !soft {
+        let stiffened = set_young(p.young);
+        log(`grains stiffened from ${p.young_build} to ${p.young} MPa over 50 ms: kinetic energy ${fixed(stiffened.ke_before_uj, 4)} uJ before, at most ${fixed(stiffened.ke_peak_uj, 4)} uJ while stiffening (${fixed(stiffened.energy_uj, 4)} uJ of elastic energy added in steps as the contacts stood); step ${fixed(stiffened.dt_us, 3)} us`);
+    }
+    let sank = 0.0;
+    let travel = 3.0;
+    if flexible {
+        lighten(p);
+        bend(p);
+        sank = settle_top(2.0);
+        travel = p.sag_max * column.height_mm;
+    }
+    let reason = reseat(p, travel);
     if reason != "END:LOAD" {
-        throw `re-seating on the stiffened column: the platen came 2 mm below where it was without finding it (TEST:REAS? ${reason})`;
+        throw `re-seating on the stiffened column: the platen came ${fixed(travel, 2)} mm down without finding it (TEST:REAS? ${reason})`;
     }
     log(`re-seated on the stiffened column ${fixed(top - query_num("instron", "CROS:POS?"), 3)} mm below where it was`);
+    sank
+}
+
+/// Scales gravity by PARAMS.young / PARAMS.young_lab (if `young_lab` is given and larger),
+/// in ten steps over 50 ms: the soft model's weight is then in the lab's proportion to its
+/// stiffness. In a quasi-static packing of Hertz contacts, Coulomb friction and elastic
+/// particles, the state depends on the loads only through sigma / E: grains s times softer
+/// than the lab's under s times less gravity stand and deform as the lab's do, every stress
+/// s times smaller (the test's stresses times young_lab / young are the lab's). Under the
+/// full weight, flexible particles at 100 MPa bend 13 times more than the lab's 1260 MPa
+/// resin and a column of them sinks and spreads (docs/specimen.md). Returns the fraction.
+fn lighten(p) {
+    if !("young_lab" in p) || p.young_lab <= p.young {
+        return 1.0;
+    }
+    let g = p.young / p.young_lab;
+    for k in 1..11 {
+        set_gravity(1.0 + (g - 1.0) * k / 10.0);
+        wait(0.005);
+    }
+    log(`gravity scaled to ${fixed(g, 4)} g (${p.young} MPa grains for the lab's ${p.young_lab} MPa): stresses times ${fixed(1.0 / g, 2)} are the lab's`);
+    g
+}
+
+/// Waits, at most `max_s` seconds, until the column's top (the clamshell's MEAS:HEIG?, the
+/// highest sphere top within the mould's radius) has moved less than 0.02 mm in each of two
+/// successive 50 ms: until the column has stopped settling. Returns how far it sank [mm].
+fn settle_top(max_s) {
+    let start = query_num("clamshell", "MEAS:HEIG?");
+    let last = start;
+    let still = 0;
+    let waited = 0.0;
+    while waited < max_s && still < 2 {
+        wait(0.05);
+        waited += 0.05;
+        let now = query_num("clamshell", "MEAS:HEIG?");
+        still = if (now - last).abs() < 0.02 { still + 1 } else { 0 };
+        last = now;
+    }
+    let sank = start - last;
+    if still < 2 {
+        warn(`the column's top was still moving after ${fixed(max_s, 2)} s (it sank ${fixed(sank, 3)} mm)`);
+    }
+    log(`the column settled ${fixed(sank, 3)} mm in ${fixed(waited, 2)} s`);
+    sank
 }
 
 /// Makes the particles flexible (PARAMS.particles "flexible"): each sphere a bead, held in

@@ -15,6 +15,9 @@ use super::shape::BodyTemplate;
 use super::timestep;
 use super::wall::{Wall, WallId, WallSet};
 
+/// Standard gravity [m/s^2].
+pub const STANDARD_GRAVITY: Real = 9.81;
+
 /// Index of a body (a particle: a clump or a single sphere).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct BodyId(pub u32);
@@ -152,7 +155,7 @@ pub struct WorldParams {
 impl Default for WorldParams {
     fn default() -> Self {
         WorldParams {
-            gravity: Vector::new(0.0, 0.0, -9.81),
+            gravity: Vector::new(0.0, 0.0, -STANDARD_GRAVITY),
             dt: 0.0,
             rayleigh_fraction: 0.2,
             skin: 0.0,

@@ -292,6 +292,16 @@ impl Bench {
         Ok(before * (ratio - 1.0))
     }
 
+    /// Scales gravity to `fraction` of the standard 9.81 m/s^2, downwards (1: the lab's).
+    /// Used to keep a soft model's weight in the lab's proportion to its stiffness: in a
+    /// quasi-static packing of Hertz contacts and elastic particles the state depends on
+    /// the loads only through `sigma / E`, so grains `s` times softer than the lab's under
+    /// `s` times less gravity stand as the lab's do, with every stress `s` times smaller.
+    pub fn set_gravity(&mut self, fraction: Real) {
+        self.world.params.gravity = crate::math::Vector::new(0.0, 0.0, -crate::dem::world::STANDARD_GRAVITY * fraction);
+        self.rest.wake_in(&mut self.world);
+    }
+
     /// Makes the particles of `template` flexible from now on, those in the world included
     /// ([`World::make_bodies_flexible`]: nothing moves, every contact carries on); returns
     /// how many were turned.

@@ -476,6 +476,17 @@ pub(crate) fn register(
         Ok(map)
     });
     let s = session.clone();
+    engine.register_fn("set_gravity", move |fraction: Dynamic| -> Res<()> {
+        let fraction = number("set_gravity", &fraction)?;
+        if !(0.0..=10.0).contains(&fraction) {
+            return fail(format!(
+                "set_gravity({fraction}): the fraction of the standard 9.81 m/s^2 must be 0 to 10"
+            ));
+        }
+        s.borrow_mut().bench.set_gravity(fraction);
+        Ok(())
+    });
+    let s = session.clone();
     let chains = shapes.clone();
     engine.register_fn("make_flexible", move || -> Res<i64> {
         let mut session = s.borrow_mut();

@@ -38,6 +38,8 @@
 //! | `specimen_failed(reason)` | the specimen failed (a column that collapsed, a fixture that lost contact): marked (`specimen`), logged, and the run's result and exit code say so; the script goes on (usually to `return`) |
 //! | `set_calm(rate)` | the viscous damping [1/s] with which a calm world that may rest is brought to rest (default 20; 0: never), see [`crate::dem::rest`]: turn it off where stability is what the test asks |
 //! | `set_young(mpa) -> map` | stiffens (or softens) the grains and every material to `mpa` MPa, with the time step of a rig built so (the same fraction of the Rayleigh time); `energy_uj`: the elastic energy this adds to the contacts as they stand [uJ], `dt_us`: the new step [us]. Do it at rest |
+//! | `set_gravity(fraction)` | gravity to `fraction` (0 to 10) of the standard 9.81 m/s^2, downwards: a soft model's weight kept in the lab's proportion to its stiffness (`sigma / E`; `procedures/lib/column.rhai`, `lighten`) |
+//! | `make_flexible() -> int` | makes every chain-shaped particle (Z, U, Z90, rod) flexible from now on, those in the world included: beads held by bonds at the grains' modulus, nothing moved ([`crate::dem::flex`]); the count turned |
 //! | `mark(name, #{...})` | a procedure mark on `/procedure/mark`: what the validator and the analyses read (e.g. `prestrain`, `test_end`) |
 //! | `snapshot()` | a DEM snapshot now (besides the periodic ones) |
 //! | `set_timeout(t)` | longest a `send`/`query` waits for its answer (default 3600 s) |

@@ -3,6 +3,9 @@
 //! - A straight chain of beads resting on two supports under its own weight sags at mid-span
 //!   by Euler-Bernoulli's `5 w L^4 / (384 E I)` for a simply supported beam under a uniform
 //!   load `w` (`I = pi r^4 / 4`, the rod's second moment).
+//! - Ten times softer under a tenth of the gravity, the same chain rests in the same shape
+//!   (a quasi-static state depends on the loads only through `sigma / E`); under the full
+//!   gravity it sags ten times as far.
 //! - A free, undamped, deformed Z in zero gravity keeps its total energy (kinetic plus the
 //!   bonds' elastic energy) and its momentum: the bonds are internal, conservative forces.
 //! - A flexible Z dropped onto a floor comes to rest in its own shape (the fitted pose puts
@@ -39,17 +42,20 @@ fn on_a_floor(params: WorldParams, young: Real) -> (World, granlab::dem::Materia
     (world, grain)
 }
 
-#[test]
-fn a_chain_of_beads_on_two_supports_sags_as_a_beam() {
-    let n = 21;
+/// A straight chain of `N_BEAM` beads of Young's modulus `young` [Pa] resting on two
+/// cylindrical supports under gravity `g` [m/s^2], brought to rest (viscous damping):
+/// returns the world and the chain's mid-span sag [m].
+fn beam_on_supports(young: Real, g: Real) -> (World, Real) {
+    let n = N_BEAM;
     let r = 0.5 * D;
     let mut world = World::new(WorldParams {
         dt: 2e-6,
         viscous_damping: 400.0,
+        gravity: vector(0.0, 0.0, -g),
         ..WorldParams::default()
     });
     let grain = world
-        .add_material(material("grain", YOUNG, 0.5, 0.5))
+        .add_material(material("grain", young, 0.5, 0.5))
         .unwrap();
     let spheres = (0..n)
         .map(|i| SphereSpec::new(vector(i as Real * D, 0.0, 0.0), r))
@@ -77,6 +83,17 @@ fn a_chain_of_beads_on_two_supports_sags_as_a_beam() {
     pipeline.run(&mut world, 100_000).unwrap();
     let z: Vec<Real> = world.bodies.position.iter().map(|p| p.z).collect();
     let sag = 0.5 * (z[0] + z[n - 1]) - z[n / 2];
+    (world, sag)
+}
+
+/// Beads in [`beam_on_supports`].
+const N_BEAM: usize = 21;
+
+#[test]
+fn a_chain_of_beads_on_two_supports_sags_as_a_beam() {
+    let (n, r) = (N_BEAM, 0.5 * D);
+    let (world, sag) = beam_on_supports(YOUNG, 9.81);
+    let span = (n - 1) as Real * D;
     let bead_mass = world.bodies.mass[0];
     let w = bead_mass * 9.81 / D;
     let ei = YOUNG * std::f64::consts::PI * r.powi(4) / 4.0;
@@ -94,6 +111,31 @@ fn a_chain_of_beads_on_two_supports_sags_as_a_beam() {
         rel(sag, expected) < 0.05,
         "mid-span sag {sag:.4e} m, Euler-Bernoulli {expected:.4e} m"
     );
+}
+
+/// The similarity the lab's flexible tests stand on (`procedures/lib/column.rhai`,
+/// `lighten`): a quasi-static state of elastic particles on Hertz contacts depends on the
+/// loads only through `sigma / E`, so a beam ten times softer under a tenth of the gravity
+/// rests in the same shape, on the same support overlaps; under the full gravity it sags
+/// ten times as far (bending is linear in `w / E`).
+#[test]
+fn a_softer_beam_under_less_gravity_rests_in_the_same_shape() {
+    let (stiff, sag) = beam_on_supports(YOUNG, 9.81);
+    let (similar, sag_similar) = beam_on_supports(0.1 * YOUNG, 0.981);
+    let (_, sag_soft) = beam_on_supports(0.1 * YOUNG, 9.81);
+    println!("sag {sag:.4e} m; a tenth of E and of g {sag_similar:.4e} m; a tenth of E {sag_soft:.4e} m");
+    assert!(rel(sag_similar, sag) < 0.01, "{sag_similar:.4e} against {sag:.4e} m");
+    // Not exactly ten times: the end beads the sag is measured from rest on Hertz contacts,
+    // whose overlap grows as (F / E)^(2/3), and turn with the beam's slope there.
+    assert!(rel(sag_soft, 10.0 * sag) < 0.05, "{sag_soft:.4e} against 10 x {sag:.4e} m");
+    let worst = stiff
+        .bodies
+        .position
+        .iter()
+        .zip(&similar.bodies.position)
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, Real::max);
+    assert!(worst < 0.01 * sag, "a bead {worst:.3e} m apart (sag {sag:.3e} m)");
 }
 
 /// A Z with every bead displaced a little from its place.

@@ -1,5 +1,5 @@
 //! The README's first command, as a test: the default compression on the full rig builds a
-//! column that stands and compresses it to its end strain. About 8 minutes on 2 cores, so
+//! column that stands and compresses it to its end strain. About 24 minutes on 2 cores, so
 //! ignored by default (a documented benchmark, `docs/specimen.md`):
 //!
 //! ```sh
@@ -9,7 +9,7 @@
 //! Checked from the recording: the pour filled the mould to its height; once the mould was
 //! off the platen found the column within a fifth of its height, fewer than 1 % of the
 //! particles fell off and fewer than 1 % lie beyond the mould's radius; the compression
-//! ended on its strain criterion at the default 5 % with the column carrying load, no guard
+//! ended on its strain criterion at the default 10 % with the column carrying load, no guard
 //! tripped (the largest overlap stayed below 0.2 r in every statistics sample), and
 //! `granlab validate` passes the recording.
 
@@ -19,7 +19,7 @@ use granlab::record;
 use super::TempDir;
 
 #[test]
-#[ignore = "a full-rig run of about 8 minutes on 2 cores: cargo test --release -- --ignored"]
+#[ignore = "a full-rig run of about 24 minutes on 2 cores: cargo test --release -- --ignored"]
 fn the_default_column_stands() {
     let dir = TempDir::new("default-column");
     let path = dir.file("compression.mcap");
@@ -54,8 +54,12 @@ fn the_default_column_stands() {
     assert!(un["spread"].as_f64().unwrap() < 0.01 * count, "{un}");
     let end = mark("test_end");
     assert_eq!(end["reason"], "END:STRAIN", "{end}");
+    let number = |key: &str| match values[key] {
+        params::Value::Number(n) => n,
+        ref other => panic!("{key} = {other:?}"),
+    };
     assert!(
-        (end["reached"].as_f64().unwrap() - 0.05).abs() < 1e-3,
+        (end["reached"].as_f64().unwrap() - number("strain_end") / 100.0).abs() < 1e-3,
         "{end}"
     );
 
@@ -66,10 +70,7 @@ fn the_default_column_stands() {
             .collect::<Vec<_>>()
     };
     let telemetry = last("/instron/telemetry");
-    let touch = match values["touch_load"] {
-        params::Value::Number(n) => n,
-        ref other => panic!("touch_load = {other:?}"),
-    };
+    let touch = number("touch_load");
     let load = telemetry.last().unwrap()["load"].as_f64().unwrap();
     assert!(
         load > 10.0 * touch,
