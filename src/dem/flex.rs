@@ -533,8 +533,7 @@ impl FlexSet {
             .chunks(PARTICLES_PER_TASK)
             .map(|ps| {
                 let last = ps[ps.len() - 1];
-                ps[0].first as usize
-                    ..last.first as usize + self.shapes[last.shape as usize].len()
+                ps[0].first as usize..last.first as usize + self.shapes[last.shape as usize].len()
             })
             .collect()
     }
@@ -614,7 +613,9 @@ impl FlexSet {
         mut f: impl FnMut(usize, Vector, Vector),
     ) {
         let task = &forces.tasks[t];
-        let ps = self.particles.chunks(PARTICLES_PER_TASK).nth(t).unwrap_or(&[]);
+        let n = self.particles.len();
+        let ps =
+            &self.particles[(t * PARTICLES_PER_TASK).min(n)..((t + 1) * PARTICLES_PER_TASK).min(n)];
         let mut k = 0;
         for (p, rate) in ps.iter().zip(&task.rates) {
             let n = self.shapes[p.shape as usize].len();

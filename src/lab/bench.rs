@@ -298,7 +298,8 @@ impl Bench {
     /// the loads only through `sigma / E`, so grains `s` times softer than the lab's under
     /// `s` times less gravity stand as the lab's do, with every stress `s` times smaller.
     pub fn set_gravity(&mut self, fraction: Real) {
-        self.world.params.gravity = crate::math::Vector::new(0.0, 0.0, -crate::dem::world::STANDARD_GRAVITY * fraction);
+        self.world.params.gravity =
+            crate::math::Vector::new(0.0, 0.0, -crate::dem::world::STANDARD_GRAVITY * fraction);
         self.rest.wake_in(&mut self.world);
     }
 

@@ -123,11 +123,19 @@ fn a_softer_beam_under_less_gravity_rests_in_the_same_shape() {
     let (stiff, sag) = beam_on_supports(YOUNG, 9.81);
     let (similar, sag_similar) = beam_on_supports(0.1 * YOUNG, 0.981);
     let (_, sag_soft) = beam_on_supports(0.1 * YOUNG, 9.81);
-    println!("sag {sag:.4e} m; a tenth of E and of g {sag_similar:.4e} m; a tenth of E {sag_soft:.4e} m");
-    assert!(rel(sag_similar, sag) < 0.01, "{sag_similar:.4e} against {sag:.4e} m");
+    println!(
+        "sag {sag:.4e} m; a tenth of E and of g {sag_similar:.4e} m; a tenth of E {sag_soft:.4e} m"
+    );
+    assert!(
+        rel(sag_similar, sag) < 0.01,
+        "{sag_similar:.4e} against {sag:.4e} m"
+    );
     // Not exactly ten times: the end beads the sag is measured from rest on Hertz contacts,
     // whose overlap grows as (F / E)^(2/3), and turn with the beam's slope there.
-    assert!(rel(sag_soft, 10.0 * sag) < 0.05, "{sag_soft:.4e} against 10 x {sag:.4e} m");
+    assert!(
+        rel(sag_soft, 10.0 * sag) < 0.05,
+        "{sag_soft:.4e} against 10 x {sag:.4e} m"
+    );
     let worst = stiff
         .bodies
         .position
@@ -135,7 +143,10 @@ fn a_softer_beam_under_less_gravity_rests_in_the_same_shape() {
         .zip(&similar.bodies.position)
         .map(|(a, b)| (a - b).norm())
         .fold(0.0, Real::max);
-    assert!(worst < 0.01 * sag, "a bead {worst:.3e} m apart (sag {sag:.3e} m)");
+    assert!(
+        worst < 0.01 * sag,
+        "a bead {worst:.3e} m apart (sag {sag:.3e} m)"
+    );
 }
 
 /// A Z with every bead displaced a little from its place.
