@@ -6,6 +6,7 @@
 //!   The caps become the walls `cap-x` and `cap+x` (fixed, frictionless planes at the
 //!   column's ends, so the pre-strain is held while the column bends), the supports become
 //!   active, and the column is lowered until its lowest sphere is a small gap above them.
+//!   The tangential springs between its spheres turn with it; those on walls end.
 //! - [`place_hook`]: a hook particle is laid, backbone along x, on the axis of an as-poured
 //!   bed, as deep as it goes into the top layer without overlapping a particle, and tied
 //!   by a wire (the world's first tether, critically damped for the hook's mass) to the
@@ -141,6 +142,28 @@ pub fn turn_onto_supports(world: &mut World, reach: Real) -> Result<Turned, Stri
     for k in supports {
         world.walls.walls[k].active = true;
     }
+    // The tangential springs are world-frame displacements: those between two turned
+    // spheres turn with them (left as they were, each would push 90 degrees off its
+    // contact's slip, and the hooks' friction would start from a wrong state). The turned
+    // spheres leave the walls they touched, whose springs end.
+    let sphere_held: Vec<bool> = {
+        let s = &world.spheres;
+        (0..s.len()).map(|k| held[s.body[k] as usize]).collect()
+    };
+    let c = &mut world.contacts;
+    for k in 0..c.history.len() {
+        if sphere_held[c.pair_i[k] as usize] && sphere_held[c.pair_j[k] as usize] {
+            c.history[k] = turn * c.history[k];
+        }
+    }
+    let nw = c.wall_history_walls;
+    if nw > 0 {
+        for (k, h) in c.wall_history.iter_mut().enumerate() {
+            if sphere_held[k / nw] {
+                *h = Vector::zeros();
+            }
+        }
+    }
     world.contacts.invalidate();
     world.touch();
     Ok(Turned {
@@ -266,4 +289,47 @@ pub fn count_beyond(world: &World, r: Real) -> usize {
         .iter()
         .filter(|p| p.x * p.x + p.y * p.y > r * r)
         .count()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dem::Pipeline;
+    use crate::lab::rig::{self, RigParams};
+
+    /// Two spheres stacked on the axis, in contact, with a tangential spring along x: turned
+    /// 90 degrees about y onto the supports, the spring turns with them (x to -z, normal to
+    /// the new contact normal, x), and the bottom sphere's spring on the floor ends.
+    #[test]
+    fn the_tangential_springs_turn_with_the_column() {
+        let params = RigParams::small();
+        let mut rig = rig::build(&params).unwrap();
+        let sphere = rig.shapes.iter().find(|(k, _)| k == "SPHERE").unwrap().1;
+        let world = &mut rig.world;
+        for m in rig.mould {
+            world.walls.walls[m.0 as usize].active = false;
+        }
+        let r = 0.5 * params.d;
+        for z in [r, 3.0 * r - 1e-3 * r] {
+            world.add_body(sphere, rig.grain, BodyState::at(vector(0.0, 0.0, z)));
+        }
+        Pipeline::new(1).run(world, 1).unwrap();
+        let c = &mut world.contacts;
+        let k = (0..c.history.len())
+            .find(|&k| (c.pair_i[k], c.pair_j[k]) == (0, 1))
+            .expect("the pair is listed");
+        let h = vector(1e-6, 0.0, 0.0);
+        c.history[k] = h;
+        let nw = c.wall_history_walls;
+        c.wall_history[rig.floor.0 as usize] = vector(0.0, 2e-6, 0.0);
+        turn_onto_supports(world, 1.0).unwrap();
+        let turned = world.contacts.history[k];
+        assert!(
+            (turned - vector(0.0, 0.0, -1e-6)).norm() < 1e-15,
+            "{turned:?}"
+        );
+        assert!(world.contacts.wall_history[..nw]
+            .iter()
+            .all(|w| *w == Vector::zeros()));
+    }
 }
