@@ -241,7 +241,8 @@ fn unmould(p, column) {
 
 /// The whole column: pour, pre-strain, un-mould, re-seat; `p.test_s`, if given, is the
 /// simulated time the test after it will step [s], for the progress bar's plan. Returns the pre-strain's map with
-/// `lost`, `standing`, `sag_mm` and `seated_mm` (the column's height once re-seated). A
+/// `lost`, `standing`, `sag_mm`, `seated_mm` (the column's height once re-seated) and
+/// `settled_mm` (how far a flexible column's top sank before the platen re-seated on it). A
 /// column that does not stand is reported as a failed specimen (`specimen_failed`); the
 /// caller then ends.
 fn build(p) {
