@@ -650,7 +650,8 @@ impl Pipeline {
             // The beads turn with their particle: the contacts see each bead spin at its
             // particle's rate of rotation.
             // Written in parallel, each task's beads by the thread that found them (their
-            // lines are in that core's cache).
+            // lines are in that core's cache); a sphere that is no bead gets none.
+            self.bond_forces.clear();
             self.bond_forces.resize(n, Vector::zeros());
             let bodies = world.flex.task_bodies();
             let spheres: Vec<_> = bodies
