@@ -57,8 +57,7 @@ stage("bending");
 let depth = col.diameter_mm / 2.0;
 let touch = column::approach(PARAMS, turned.top_mm + 2.0);
 // Gravity in the test, as a fraction of 9.81 m/s^2 (column::lighten).
-let gravity = if PARAMS.particles == "flexible" && PARAMS.young_lab > PARAMS.young { PARAMS.young / PARAMS.young_lab } else { 1.0 };
-mark("test_start", #{ test: "bending", gravity: gravity, young_mpa: PARAMS.young });
+mark("test_start", #{ test: "bending", gravity: col.gravity, young_mpa: PARAMS.young });
 command("instron", "EXT:ZERO");
 command("instron", "TEST:END:CLE");
 command("instron", `TEST:END:EXT ${depth}`);

@@ -61,8 +61,7 @@ if !col.standing {
 }
 stage("compression");
 // Gravity in the test, as a fraction of 9.81 m/s^2 (column::lighten).
-let gravity = if PARAMS.particles == "flexible" && PARAMS.young_lab > PARAMS.young { PARAMS.young / PARAMS.young_lab } else { 1.0 };
-mark("test_start", #{ test: "compression", gravity: gravity, young_mpa: PARAMS.young });
+mark("test_start", #{ test: "compression", gravity: col.gravity, young_mpa: PARAMS.young });
 command("instron", "STR:RES");
 command("instron", "TEST:END:CLE");
 command("instron", `TEST:END:STR ${PARAMS.strain_end}`);

@@ -242,7 +242,8 @@ fn unmould(p, column) {
 /// The whole column: pour, pre-strain, un-mould, re-seat; `p.test_s`, if given, is the
 /// simulated time the test after it will step [s], for the progress bar's plan. Returns the pre-strain's map with
 /// `lost`, `standing`, `sag_mm`, `seated_mm` (the column's height once re-seated) and
-/// `settled_mm` (how far a flexible column's top sank before the platen re-seated on it). A
+/// `settled_mm` (how far a flexible column's top sank before the platen re-seated on it) and
+/// `gravity` (the test's, a fraction of 9.81 m/s^2: `lighten`; set if it stands). A
 /// column that does not stand is reported as a failed specimen (`specimen_failed`); the
 /// caller then ends.
 fn build(p) {
@@ -257,7 +258,9 @@ fn build(p) {
     column.seated_mm = free.height_mm;
     column.spread = free.spread;
     if free.standing {
-        column.settled_mm = stiffen(p, column);
+        let stiffened = stiffen(p, column);
+        column.settled_mm = stiffened.settled_mm;
+        column.gravity = stiffened.gravity;
     } else {
         let platen = if free.found {
             `found it ${fixed(free.sag_mm, 2)} mm lower`
@@ -278,12 +281,13 @@ fn build(p) {
 /// PARAMS.touch_load. A flexible column sags under its own weight (its particles bend):
 /// the platen waits until the column's top has come to rest before it re-seats, at most
 /// PARAMS.sag_max of the column's height (`column` is what `prestrain` returned). Returns
-/// how far the top sank while it waited [mm] (0 for rigid particles).
+/// #{ settled_mm, gravity }: how far the top sank while it waited [mm] (0 for rigid
+/// particles) and the gravity of the test (`lighten`).
 fn stiffen(p, column) {
     let flexible = "particles" in p && p.particles == "flexible";
     let soft = !("young_build" in p) || p.young_build <= 0.0 || p.young_build == p.young;
     if soft && !flexible {
-        return 0.0;
+        return #{ settled_mm: 0.0, gravity: 1.0 };
     }
     let top = query_num("instron", "CROS:POS?");
     command("instron", "TEST:END:CLE");
@@ -299,9 +303,10 @@ fn stiffen(p, column) {
         log(`grains stiffened from ${p.young_build} to ${p.young} MPa over 50 ms: kinetic energy ${fixed(stiffened.ke_before_uj, 4)} uJ before, at most ${fixed(stiffened.ke_peak_uj, 4)} uJ while stiffening (${fixed(stiffened.energy_uj, 4)} uJ of elastic energy added in steps as the contacts stood); step ${fixed(stiffened.dt_us, 3)} us`);
     }
     let sank = 0.0;
+    let gravity = 1.0;
     let travel = 3.0;
     if flexible {
-        lighten(p);
+        gravity = lighten(p);
         bend(p);
         sank = settle_top(2.0);
         travel = p.sag_max * column.height_mm;
@@ -311,7 +316,7 @@ fn stiffen(p, column) {
         throw `re-seating on the stiffened column: the platen came ${fixed(travel, 2)} mm down without finding it (TEST:REAS? ${reason})`;
     }
     log(`re-seated on the stiffened column ${fixed(top - query_num("instron", "CROS:POS?"), 3)} mm below where it was`);
-    sank
+    #{ settled_mm: sank, gravity: gravity }
 }
 
 /// Scales gravity by PARAMS.young / PARAMS.young_lab (if `young_lab` is given and larger),
