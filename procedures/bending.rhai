@@ -46,7 +46,7 @@ if !col.standing {
 }
 stage("turn onto the supports");
 let turned = turn_onto_supports();
-log(`turned: ${fixed(turned.length_mm, 2)} mm long, top at ${fixed(turned.top_mm, 2)} mm`);
+log(`turned: ${fixed(turned.length_mm, 2)} mm long, laid on the supports tilted ${fixed(turned.tilt_deg, 2)} deg, top at ${fixed(turned.top_mm, 2)} mm`);
 wait(PARAMS.settle);
 snapshot();
 // Back to SETUP to change fixtures (the column no longer touches the platen).

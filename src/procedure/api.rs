@@ -473,6 +473,10 @@ pub(crate) fn register(
         map.insert("length_mm".into(), Dynamic::from_float(turned.length * 1e3));
         map.insert("top_mm".into(), Dynamic::from_float(turned.top * 1e3));
         map.insert("axis_mm".into(), Dynamic::from_float(turned.axis * 1e3));
+        map.insert(
+            "tilt_deg".into(),
+            Dynamic::from_float(turned.tilt.to_degrees()),
+        );
         Ok(map)
     });
     let s = session.clone();

@@ -5,7 +5,8 @@
 //!   turned 90 degrees about y so that it lies along x on the 3-point bending supports.
 //!   The caps become the walls `cap-x` and `cap+x` (fixed, frictionless planes at the
 //!   column's ends, so the pre-strain is held while the column bends), the supports become
-//!   active, and the column is lowered until its lowest sphere is a small gap above them.
+//!   active, and the column is laid on them: lowered, and tilted a little about y, until it
+//!   is a small gap above each.
 //!   The tangential springs between its spheres turn with it; those on walls end.
 //! - [`place_hook`]: a hook particle is laid, backbone along x, on the axis of an as-poured
 //!   bed, as deep as it goes into the top layer without overlapping a particle, and tied
@@ -36,8 +37,11 @@ pub struct Turned {
     pub length: Real,
     /// Height of the column's top after turning [m].
     pub top: Real,
-    /// Height of the column's axis after turning [m].
+    /// Height of the column's centre after turning [m].
     pub axis: Real,
+    /// Its tilt about y, so that it rests on both supports [rad] (positive: the +x end
+    /// lower).
+    pub tilt: Real,
 }
 
 /// Turns the column standing between `floor` and `platen` onto the bending supports: the
@@ -68,11 +72,6 @@ pub fn turn_onto_supports(world: &mut World, reach: Real) -> Result<Turned, Stri
         world.walls.walls[supports[1]].origin,
     );
     let span = s_hi.x - s_lo.x;
-    let support_top = s_lo.z
-        + match world.walls.walls[supports[0]].shape {
-            crate::dem::WallShape::Cylinder { radius, .. } => radius,
-            _ => 0.0,
-        };
     if length <= span {
         return Err(format!(
             "the column is {:.1} mm long, no longer than the {:.1} mm span between the supports",
@@ -81,9 +80,10 @@ pub fn turn_onto_supports(world: &mut World, reach: Real) -> Result<Turned, Stri
         ));
     }
     // The turn: (x, y, z) about the column's centre -> (z, y, -x), so the floor end goes to
-    // -x and the platen end to +x.
+    // -x and the platen end to +x; then tilted about y by a small angle so that it rests
+    // on both supports (`lay`).
     let centre = vector(0.0, 0.0, 0.5 * (bottom + top));
-    let turn = Rotation::from_axis_angle(&Vector::y_axis(), 0.5 * std::f64::consts::PI);
+    let quarter = Rotation::from_axis_angle(&Vector::y_axis(), 0.5 * std::f64::consts::PI);
     // Held by particle: a flexible particle's beads go with its centre.
     let centres = particle_centres(world);
     let held: Vec<bool> = world
@@ -100,16 +100,28 @@ pub fn turn_onto_supports(world: &mut World, reach: Real) -> Result<Turned, Stri
     if turned.is_empty() {
         return Err("there is no column to turn (no particle on the axis)".into());
     }
-    let lowest = turned
+    let support_radius = match world.walls.walls[supports[0]].shape {
+        crate::dem::WallShape::Cylinder { radius, .. } => radius,
+        _ => 0.0,
+    };
+    let spheres: Vec<(Vector, Real)> = turned
         .iter()
-        .map(|&k| (turn * (s.position[k] - centre)).z - s.radius[k])
-        .fold(Real::INFINITY, Real::min);
-    let highest = turned
-        .iter()
-        .map(|&k| (turn * (s.position[k] - centre)).z + s.radius[k])
-        .fold(Real::NEG_INFINITY, Real::max);
+        .map(|&k| (quarter * (s.position[k] - centre), s.radius[k]))
+        .collect();
     let gap = 0.05 * d_min;
-    let axis = support_top + gap - lowest;
+    let laid = lay(
+        &spheres,
+        [s_lo, s_hi],
+        support_radius,
+        world.walls.walls[floor].origin.z,
+        gap,
+    )?;
+    let turn = laid.tilt * quarter;
+    let axis = laid.axis;
+    let highest = spheres
+        .iter()
+        .map(|&(q, r)| (laid.tilt * q).z + r)
+        .fold(Real::NEG_INFINITY, Real::max);
     let platen_z = world.walls.walls[platen].origin.z;
     if world.walls.walls[platen].active && axis + highest >= platen_z {
         return Err(format!(
@@ -133,9 +145,14 @@ pub fn turn_onto_supports(world: &mut World, reach: Real) -> Result<Turned, Stri
             },
         );
     }
-    for (k, x) in [(caps[0], -0.5 * length), (caps[1], 0.5 * length)] {
+    // The caps hold the ends where the floor and the platen held them, tilted with the
+    // column: cap-x (normal +x) at the floor's end, cap+x (normal -x) at the platen's.
+    for (k, sign) in [(caps[0], -1.0), (caps[1], 1.0)] {
         let w = &mut world.walls.walls[k];
-        w.origin = vector(x, 0.0, axis);
+        w.origin = new_centre + laid.tilt * vector(sign * 0.5 * length, 0.0, 0.0);
+        if let crate::dem::WallShape::Plane { normal } = &mut w.shape {
+            *normal = laid.tilt * vector(-sign, 0.0, 0.0);
+        }
         w.velocity = Vector::zeros();
         w.active = true;
     }
@@ -170,7 +187,82 @@ pub fn turn_onto_supports(world: &mut World, reach: Real) -> Result<Turned, Stri
         length,
         top: axis + highest,
         axis,
+        tilt: laid.angle,
     })
+}
+
+/// Where a turned column rests on the supports: its axis's height and tilt.
+#[derive(Clone, Copy, Debug)]
+struct Laid {
+    /// Height of the column's centre [m].
+    axis: Real,
+    /// The tilt about y [rad] (positive lowers the +x end)...
+    angle: Real,
+    /// ... as a rotation.
+    tilt: Rotation,
+}
+
+/// Lays a turned column (its spheres' centres about its centre, lying along x, and radii)
+/// onto the two supports (cylinders along y of `radius`, axes at `at`), as the technician
+/// does: lowered until it touches one support with a `gap` [m] to spare, and tilted about y
+/// until it touches the other one as closely. A column's underside is uneven (it bulges
+/// where the mould came off), so its lowest sphere is seldom over a support: lowered until
+/// that sphere were a gap above the supports' tops, it would drop the rest of the way.
+/// Fails if no sphere lies over a support, or if the column would hang onto the `floor`.
+fn lay(
+    spheres: &[(Vector, Real)],
+    at: [Vector; 2],
+    radius: Real,
+    floor: Real,
+    gap: Real,
+) -> Result<Laid, String> {
+    // The height of the column's centre at which it touches support `s` (tilted by `tilt`).
+    let rest_on = |tilt: &Rotation, s: Vector| {
+        spheres
+            .iter()
+            .filter_map(|&(q, r)| {
+                let q = tilt * q;
+                let reach = radius + r;
+                let dx = q.x - s.x;
+                (dx.abs() < reach).then(|| s.z + (reach * reach - dx * dx).sqrt() - q.z)
+            })
+            .fold(None, |a: Option<Real>, h| Some(a.map_or(h, |a| a.max(h))))
+    };
+    let span = at[1].x - at[0].x;
+    let mut angle: Real = 0.0;
+    let mut heights = [0.0; 2];
+    // Each pass tilts by the difference left over the span; the spheres over a support
+    // hardly change with a tilt of a few degrees, so a few passes settle it.
+    for pass in 0..8 {
+        let tilt = Rotation::from_axis_angle(&Vector::y_axis(), angle);
+        for (h, s) in heights.iter_mut().zip(at) {
+            *h = rest_on(&tilt, s).ok_or_else(|| {
+                format!(
+                    "the turned column does not reach the support at x = {:.1} mm",
+                    s.x * 1e3
+                )
+            })?;
+        }
+        let rise = heights[1] - heights[0];
+        if rise.abs() < 1e-3 * gap || pass == 7 {
+            break;
+        }
+        // A tilt by `a` (about y) lowers a point at x by about x a.
+        angle -= (rise / span).atan();
+    }
+    let tilt = Rotation::from_axis_angle(&Vector::y_axis(), angle);
+    let axis = heights[0].max(heights[1]) + gap;
+    let lowest = spheres
+        .iter()
+        .map(|&(q, r)| (tilt * q).z - r)
+        .fold(Real::INFINITY, Real::min);
+    if axis + lowest < floor {
+        return Err(format!(
+            "laid on the supports, the column would hang {:.1} mm into the floor",
+            (floor - axis - lowest) * 1e3
+        ));
+    }
+    Ok(Laid { axis, angle, tilt })
 }
 
 /// Where the hook went.
@@ -313,6 +405,12 @@ mod tests {
         for z in [r, 3.0 * r - 1e-3 * r] {
             world.add_body(sphere, rig.grain, BodyState::at(vector(0.0, 0.0, z)));
         }
+        // Two more, far apart, so that the turned "column" reaches both supports.
+        let middle = 0.5 * world.walls.walls[rig.platen.0 as usize].origin.z;
+        for dz in [-0.6, 0.6] {
+            let z = middle + dz * params.span;
+            world.add_body(sphere, rig.grain, BodyState::at(vector(0.0, 0.0, z)));
+        }
         Pipeline::new(1).run(world, 1).unwrap();
         let c = &mut world.contacts;
         let k = (0..c.history.len())
@@ -331,5 +429,114 @@ mod tests {
         assert!(world.contacts.wall_history[..nw]
             .iter()
             .all(|w| *w == Vector::zeros()));
+    }
+
+    /// A column of spheres whose `profile(x)` gives its radius at x (lying along x, centred
+    /// on the origin): rings of spheres of radius `r` on its surface, and one on the axis
+    /// at each ring.
+    fn lying_column(length: Real, r: Real, profile: impl Fn(Real) -> Real) -> Vec<(Vector, Real)> {
+        let mut out = Vec::new();
+        let rings = (length / (2.0 * r)) as usize;
+        for i in 0..=rings {
+            let x = -0.5 * length + i as Real * length / rings as Real;
+            let rho = profile(x) - r;
+            out.push((vector(x, 0.0, 0.0), r));
+            for k in 0..24 {
+                let a = k as Real * std::f64::consts::TAU / 24.0;
+                out.push((vector(x, rho * a.sin(), rho * a.cos()), r));
+            }
+        }
+        out
+    }
+
+    /// The nearest any sphere comes to support `s` (radius `radius`), less the contact
+    /// distance: the gap it is laid at.
+    fn clearance(spheres: &[(Vector, Real)], laid: &Laid, s: Vector, radius: Real) -> Real {
+        spheres
+            .iter()
+            .map(|&(q, r)| {
+                let p = vector(0.0, 0.0, laid.axis) + laid.tilt * q;
+                (p - s).xz_norm() - radius - r
+            })
+            .fold(Real::INFINITY, Real::min)
+    }
+
+    trait XzNorm {
+        fn xz_norm(&self) -> Real;
+    }
+    impl XzNorm for Vector {
+        fn xz_norm(&self) -> Real {
+            self.x.hypot(self.z)
+        }
+    }
+
+    /// A column that bulges in the middle (as one does where the mould came off) is laid
+    /// onto both supports, a gap above each, not by its lowest sphere: lowered until the
+    /// bulge were a gap above the supports' tops, it would hang 3 mm above them and drop.
+    #[test]
+    fn a_bulging_column_is_laid_on_both_supports() {
+        let (radius, span, gap, r) = (8e-3, 0.08, 5e-5, 5e-4);
+        let at = [
+            vector(-0.5 * span, 0.0, radius),
+            vector(0.5 * span, 0.0, radius),
+        ];
+        let bulge = |x: Real| 0.025 + 0.003 * (1.0 - (2.0 * x / 0.1).powi(2));
+        let spheres = lying_column(0.1, r, bulge);
+        let laid = lay(&spheres, at, radius, 0.0, gap).unwrap();
+        assert!(
+            laid.angle.abs() < 1e-9,
+            "symmetric, not tilted: {}",
+            laid.angle
+        );
+        for s in at {
+            let c = clearance(&spheres, &laid, s, radius);
+            // The gap is a lift: along the contact's normal, a little less.
+            assert!(c > 0.95 * gap && c <= gap, "clearance {c} for a gap {gap}");
+        }
+        // Its underside over a support is the bulge's radius there, lower in the middle.
+        let under = bulge(0.5 * span);
+        let lowest = 2.0 * radius + bulge(0.0) - under;
+        assert!(
+            laid.axis > lowest + 1e-3,
+            "axis {} vs {}",
+            laid.axis,
+            lowest
+        );
+    }
+
+    /// A column thicker at one end is tilted until it rests on both supports, a gap above
+    /// each; a column too short for the span, or one that would hang onto the floor, is
+    /// refused with the reason.
+    #[test]
+    fn a_tapered_column_is_tilted_onto_both_supports() {
+        let (radius, span, gap, r) = (8e-3, 0.08, 5e-5, 5e-4);
+        let at = [
+            vector(-0.5 * span, 0.0, radius),
+            vector(0.5 * span, 0.0, radius),
+        ];
+        let spheres = lying_column(0.1, r, |x| 0.025 + 0.02 * x);
+        let laid = lay(&spheres, at, radius, 0.0, gap).unwrap();
+        // The thick +x end is lifted: the column tilts that end up (negative angle), by
+        // about the difference of the radii over the span.
+        let expected = -(0.02 * span / span).atan();
+        assert!(
+            (laid.angle - expected).abs() < 0.1 * expected.abs(),
+            "tilt {} vs about {}",
+            laid.angle,
+            expected
+        );
+        for s in at {
+            let c = clearance(&spheres, &laid, s, radius);
+            assert!(
+                c > 0.95 * gap && c <= gap * 1.001,
+                "clearance {c} for a gap {gap}"
+            );
+        }
+        let short = lying_column(0.05, r, |_| 0.025);
+        let e = lay(&short, at, radius, 0.0, gap).unwrap_err();
+        assert!(e.contains("does not reach the support"), "{e}");
+        let fat = lying_column(0.1, r, |x| 0.025 + 0.04 * (1.0 - (2.0 * x / 0.1).powi(2)));
+        let e = lay(&fat, at, radius, 0.0, gap).unwrap_err();
+        assert!(e.contains("into the floor"), "{e}");
     }
 }
