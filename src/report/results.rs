@@ -83,6 +83,34 @@ fn to_si(run: &Run, instrument: &str, channel: &str) -> Real {
     }
 }
 
+/// The factor from the test's stresses and forces to the lab's: a test run under gravity
+/// scaled to `g` of 9.81 m/s^2 (the `test_start` mark's `gravity`, set by
+/// `column::lighten` for grains softer than the lab's) bears every load `g` times smaller,
+/// so they are `1 / g` times the test's; `None` under the full weight.
+fn lab_scale(run: &Run) -> Option<Real> {
+    let g = run.mark("test_start")?.number("gravity")?;
+    (g > 0.0 && g < 1.0).then(|| 1.0 / g)
+}
+
+/// Pushes `key_lab`, the scalar `key` times the lab's scale ([`lab_scale`]), if the test
+/// ran under scaled gravity and `key` was computed.
+fn push_lab(
+    run: &Run,
+    a: &mut RunAnalysis,
+    key: &'static str,
+    key_lab: &'static str,
+    doc: &'static str,
+) {
+    let Some(scale) = lab_scale(run) else {
+        return;
+    };
+    let Some(s) = a.scalars.iter().find(|s| s.key == key) else {
+        return;
+    };
+    let (value, unit) = (s.value * scale, s.unit);
+    a.push(key_lab, value, unit, doc);
+}
+
 /// Compression: the stress-strain curve of the test and its quadratic fit for eps <= 0.05.
 pub(crate) fn compression(run: &Run, a: &mut RunAnalysis) {
     let Some([strain, stress]) = test_window(run, "instron", ["strain", "stress"]) else {
@@ -132,6 +160,17 @@ pub(crate) fn compression(run: &Run, a: &mut RunAnalysis) {
                 "strain at the largest stress",
             );
             a.compression = Some(r);
+            if let Some(scale) = lab_scale(run) {
+                a.push(
+                    "lab_scale",
+                    scale,
+                    "1",
+                    "the lab's stresses and forces over the test's: the test ran under gravity scaled by young / young_lab (docs/specimen.md)",
+                );
+            }
+            push_lab(run, a, "initial_stiffness", "initial_stiffness_lab", "c1 in the lab's units (times lab_scale)");
+            push_lab(run, a, "stiffening", "stiffening_lab", "c2 in the lab's units (times lab_scale)");
+            push_lab(run, a, "peak_stress", "peak_stress_lab", "largest stress in the lab's units (times lab_scale)");
         }
         Err(e) => a.notes.push(format!("compression: {e}")),
     }
@@ -182,6 +221,16 @@ pub(crate) fn bending(run: &Run, a: &mut RunAnalysis) {
                 );
             }
             a.bending = Some(b);
+            if let Some(scale) = lab_scale(run) {
+                a.push(
+                    "lab_scale",
+                    scale,
+                    "1",
+                    "the lab's stresses and forces over the test's: the test ran under gravity scaled by young / young_lab (docs/specimen.md)",
+                );
+            }
+            push_lab(run, a, "bending_peak_force", "bending_peak_force_lab", "peak indenter force in the lab's units (times lab_scale)");
+            push_lab(run, a, "bending_initial_slope", "bending_initial_slope_lab", "slope of the linear rise in the lab's units (times lab_scale)");
         }
         Err(e) => a.notes.push(format!("bending: {e}")),
     }

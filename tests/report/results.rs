@@ -15,9 +15,9 @@ use serde_json::json;
 
 use super::{instron, instrument, map, recorder, TempDir};
 
-#[test]
-fn a_bending_curve_gives_its_peak_slope_and_failure() {
-    let dir = TempDir::new("report-bending");
+/// The bending recording of the module docs, its `test_start` mark `mark`, analysed.
+fn bending_run(name: &str, mark: serde_json::Value) -> granlab::report::RunAnalysis {
+    let dir = TempDir::new(name);
     let path = dir.file("bending.mcap");
     let rec = recorder(
         &path,
@@ -25,7 +25,7 @@ fn a_bending_curve_gives_its_peak_slope_and_failure() {
         &[("shape", "Z"), ("eps0", "0.03"), ("touch_load", "0.002")],
         &[instron()],
     );
-    rec.mark(1.0, "test_start", &map(json!({"test": "bending"})));
+    rec.mark(1.0, "test_start", &map(mark));
     for k in 0..=150u64 {
         let x = 0.1 * k as f64; // mm
         let f = if x <= 5.0 {
@@ -40,20 +40,44 @@ fn a_bending_curve_gives_its_peak_slope_and_failure() {
     }
     rec.mark(2.5, "test_end", &map(json!({"test": "bending"})));
     rec.finish().unwrap();
-    let a = analyse(&load(&path).unwrap());
-    let close = |key: &str, want: f64| {
-        let got = a
-            .scalar(key)
-            .unwrap_or_else(|| panic!("{key}: {:?}", a.notes));
-        assert!(
-            (got - want).abs() < 1e-9 * want.abs().max(1e-3),
-            "{key}: {got} vs {want}"
-        );
-    };
-    close("bending_peak_force", 0.2);
-    close("bending_peak_indentation", 5e-3);
-    close("bending_failure_indentation", 10e-3);
-    close("bending_initial_slope", 40.0);
+    analyse(&load(&path).unwrap())
+}
+
+fn close(a: &granlab::report::RunAnalysis, key: &str, want: f64) {
+    let got = a
+        .scalar(key)
+        .unwrap_or_else(|| panic!("{key}: {:?}", a.notes));
+    assert!(
+        (got - want).abs() < 1e-9 * want.abs().max(1e-3),
+        "{key}: {got} vs {want}"
+    );
+}
+
+#[test]
+fn a_bending_curve_gives_its_peak_slope_and_failure() {
+    let a = bending_run("report-bending", json!({"test": "bending"}));
+    close(&a, "bending_peak_force", 0.2);
+    close(&a, "bending_peak_indentation", 5e-3);
+    close(&a, "bending_failure_indentation", 10e-3);
+    close(&a, "bending_initial_slope", 40.0);
+    // Under the full weight the test's forces are the lab's: no second set.
+    assert!(a.scalar("lab_scale").is_none() && a.scalar("bending_peak_force_lab").is_none());
+}
+
+/// A test run under a twelfth of the weight (`column::lighten`) bears every force twelve
+/// times smaller: the report gives the lab's forces beside the test's.
+#[test]
+fn a_test_under_scaled_gravity_is_also_given_in_the_labs_units() {
+    let a = bending_run(
+        "report-bending-light",
+        json!({"test": "bending", "gravity": 0.08}),
+    );
+    close(&a, "bending_peak_force", 0.2);
+    close(&a, "lab_scale", 12.5);
+    close(&a, "bending_peak_force_lab", 2.5);
+    close(&a, "bending_initial_slope_lab", 500.0);
+    // Lengths do not scale.
+    close(&a, "bending_peak_indentation", 5e-3);
 }
 
 #[test]
