@@ -536,6 +536,9 @@ pub(crate) fn register(
             let mut map = Map::new();
             map.insert("z_mm".into(), Dynamic::from_float(hook.z * 1e3));
             map.insert("bed_top_mm".into(), Dynamic::from_float(hook.bed_top * 1e3));
+            // Its index among the particles (the snapshots' order), for the report.
+            let particle = world.particle_of_bodies()[hook.body.0 as usize];
+            map.insert("particle".into(), Dynamic::from_int(i64::from(particle)));
             Ok(map)
         },
     );

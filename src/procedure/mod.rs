@@ -44,7 +44,7 @@
 //! | `snapshot()` | a DEM snapshot now (besides the periodic ones) |
 //! | `set_timeout(t)` | longest a `send`/`query` waits for its answer (default 3600 s) |
 //! | `turn_onto_supports() -> map` | by hand: turns the column onto the bending supports ([`hands::turn_onto_supports`]); `length_mm`, `top_mm`, `axis_mm`, `tilt_deg` (laid on both supports, the +x end lower for a positive tilt) |
-//! | `place_hook(shape, k) -> map` | by hand: lays a hook particle on the bed, on a wire of stiffness `k` [N/m] to the crosshead ([`hands::place_hook`]); `z_mm`, `bed_top_mm` |
+//! | `place_hook(shape, k) -> map` | by hand: lays a hook particle on the bed, on a wire of stiffness `k` [N/m] to the crosshead ([`hands::place_hook`]); `z_mm`, `bed_top_mm`, `particle` (its index among the particles) |
 //! | `count_above(z_mm) -> int` | bodies whose centre is above `z_mm` |
 //! | `count_beyond(r_mm) -> int` | bodies whose centre is farther than `r_mm` from the mould's axis |
 //! | `rig() -> map` | the rig's dimensions: `mould_diameter_mm`, `mould_height_mm`, `platen_start_mm`, `span_mm`, `d_mm` (the particles' sphere diameter) |

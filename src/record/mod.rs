@@ -82,7 +82,7 @@
 //! |---|---|
 //! | `prestrain` | `target` (pre-strain, fraction), `height_mm` (column height before it), `extension_mm` (Instron extension at its end); at the moment pre-straining ended |
 //! | `unmould` | `lost` (particles lost) |
-//! | `test_start` | `test`: `compression`, `bending`, `vibration` or `pull` |
+//! | `test_start` | `test`: `compression`, `bending`, `vibration` or `pull`; `gravity` (the test's, a fraction of 9.81 m/s^2) and `young_mpa` (compression, bending); `hook` (the hook's particle index) and `bed_top_mm` (pull) |
 //! | `schedule` | `frequency_hz`, `start_g`, `step_g`, `interval_s`, `nominal_interval_s` (the lab protocol's interval, 10); at the shaker's `INITiate` |
 //! | `test_end` | `test`, `instrument` (`instron`, `shaker`), `criterion` (`strain`, `extension`, `contact`, `drop`, `load`), `target` (strain as a fraction, extension [mm], load [N]), `reason` (the instrument's reported reason) |
 //!

@@ -168,9 +168,27 @@ pub(crate) fn compression(run: &Run, a: &mut RunAnalysis) {
                     "the lab's stresses and forces over the test's: the test ran under gravity scaled by young / young_lab (docs/specimen.md)",
                 );
             }
-            push_lab(run, a, "initial_stiffness", "initial_stiffness_lab", "c1 in the lab's units (times lab_scale)");
-            push_lab(run, a, "stiffening", "stiffening_lab", "c2 in the lab's units (times lab_scale)");
-            push_lab(run, a, "peak_stress", "peak_stress_lab", "largest stress in the lab's units (times lab_scale)");
+            push_lab(
+                run,
+                a,
+                "initial_stiffness",
+                "initial_stiffness_lab",
+                "c1 in the lab's units (times lab_scale)",
+            );
+            push_lab(
+                run,
+                a,
+                "stiffening",
+                "stiffening_lab",
+                "c2 in the lab's units (times lab_scale)",
+            );
+            push_lab(
+                run,
+                a,
+                "peak_stress",
+                "peak_stress_lab",
+                "largest stress in the lab's units (times lab_scale)",
+            );
         }
         Err(e) => a.notes.push(format!("compression: {e}")),
     }
@@ -229,8 +247,20 @@ pub(crate) fn bending(run: &Run, a: &mut RunAnalysis) {
                     "the lab's stresses and forces over the test's: the test ran under gravity scaled by young / young_lab (docs/specimen.md)",
                 );
             }
-            push_lab(run, a, "bending_peak_force", "bending_peak_force_lab", "peak indenter force in the lab's units (times lab_scale)");
-            push_lab(run, a, "bending_initial_slope", "bending_initial_slope_lab", "slope of the linear rise in the lab's units (times lab_scale)");
+            push_lab(
+                run,
+                a,
+                "bending_peak_force",
+                "bending_peak_force_lab",
+                "peak indenter force in the lab's units (times lab_scale)",
+            );
+            push_lab(
+                run,
+                a,
+                "bending_initial_slope",
+                "bending_initial_slope_lab",
+                "slope of the linear rise in the lab's units (times lab_scale)",
+            );
         }
         Err(e) => a.notes.push(format!("bending: {e}")),
     }
@@ -365,17 +395,34 @@ pub(crate) fn pull(run: &Run, a: &mut RunAnalysis) {
         );
     }
     // The cluster: bodies centred above the bed top + 2 mm (the procedure's criterion)
-    // connected to the hook (the body `place_hook` added last) through contacts.
-    let bed = run
-        .mark("pour")
-        .and_then(|m| run.snapshot_after(m.time))
-        .and_then(bed_top);
+    // connected to the hook through contacts. The test_start mark names the hook's
+    // particle and the bed's top (the top after the hook was covered); recordings made
+    // before it did have the hook as the last body and the bed as poured.
+    let start = run.mark("test_start");
+    let bed = start
+        .and_then(|m| m.number("bed_top_mm"))
+        .map(|mm| mm * 1e-3)
+        .or_else(|| {
+            run.mark("pour")
+                .and_then(|m| run.snapshot_after(m.time))
+                .and_then(bed_top)
+        });
     let last = end.and_then(|m| run.snapshot_after(m.time));
     match (bed, last) {
         (Some(bed), Some(s)) if s.contacts.is_some() && !s.positions.is_empty() => {
             let contacts: &[ContactRecord] = s.contacts.as_deref().unwrap_or_default();
             let include: Vec<bool> = s.positions.iter().map(|q| q[2] > bed + 2e-3).collect();
-            let hook = (s.positions.len() - 1) as u32;
+            let hook = start
+                .and_then(|m| m.number("hook"))
+                .map_or(s.positions.len() - 1, |h| h as usize) as u32;
+            if hook as usize >= s.positions.len() {
+                a.notes.push(format!(
+                    "pull: the hook, particle {hook}, is not in the last snapshot ({} particles)",
+                    s.positions.len()
+                ));
+                a.pull = Some(p);
+                return;
+            }
             match analysis::cluster_containing(contacts, s.positions.len(), Some(&include), hook) {
                 Ok(Some(c)) => p.cluster = Some(c.len()),
                 Ok(None) => p.cluster = Some(0),

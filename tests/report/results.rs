@@ -189,3 +189,56 @@ fn the_pull_cluster_is_what_hangs_on_the_hook() {
     assert_eq!(a.scalar("pull_lifted"), Some(4.0));
     assert_eq!(a.scalar("pull_cluster"), Some(3.0), "{:?}", a.notes);
 }
+
+/// A hook covered by a later pour is not the last body: the test_start mark names its
+/// particle and the bed's top after the cover, and the cluster is counted from them.
+#[test]
+fn a_covered_hook_is_found_by_the_mark() {
+    let dir = TempDir::new("report-pull-covered");
+    let path = dir.file("pull.mcap");
+    let rec = recorder(&path, "pull", &[("shape", "SPHERE")], &[instron()]);
+    let sphere = TemplateSnapshot {
+        name: "sphere".into(),
+        spheres: vec![[0.0, 0.0, 0.0, 1e-3]],
+        volume: 4.19e-9,
+        mass: 5e-6,
+    };
+    let snap = |positions: Vec<[f64; 3]>, contacts: Vec<ContactSnapshot>| ParticleSnapshot {
+        body_orientations: vec![[0.0, 0.0, 0.0, 1.0]; positions.len()],
+        body_template: vec![0; positions.len()],
+        templates: vec![sphere.clone()],
+        body_positions: positions,
+        contacts,
+        ..ParticleSnapshot::default()
+    };
+    // A bed of 5 spheres (top 11 mm) whose middle one, body 2, is the hook; then two more
+    // poured over it (bodies 5 and 6): the bed's top is 13 mm.
+    let bed: Vec<[f64; 3]> = (0..5).map(|k| [0.002 * k as f64, 0.0, 0.01]).collect();
+    rec.mark(0.5, "pour", &map(json!({"count": 5})));
+    rec.snapshot(0.5, &snap(bed.clone(), Vec::new()));
+    rec.mark(
+        1.0,
+        "test_start",
+        &map(json!({"test": "pull", "hook": 2, "bed_top_mm": 13.0})),
+    );
+    // At the end: the hook at 50 mm, 5 on it at 40 mm, 6 on 5 at 30 mm; body 1 touches the
+    // hook at 14 mm, above the bed as poured + 2 mm but not above the covered bed + 2 mm.
+    let mut end = bed.clone();
+    end[2] = [0.0, 0.0, 0.05];
+    end[1] = [0.0, 0.0, 0.014];
+    end.push([0.0, 0.0, 0.04]);
+    end.push([0.0, 0.0, 0.03]);
+    let c = |a: u32, b: u32| ContactSnapshot {
+        body: a,
+        sphere: 0,
+        other: b,
+        other_sphere: Some(0),
+        normal_force: 0.01,
+        ..ContactSnapshot::default()
+    };
+    rec.mark(2.0, "test_end", &map(json!({"test": "pull", "lifted": 3})));
+    rec.snapshot(2.0, &snap(end, vec![c(2, 5), c(5, 6), c(1, 2)]));
+    rec.finish().unwrap();
+    let a = analyse(&load(&path).unwrap());
+    assert_eq!(a.scalar("pull_cluster"), Some(3.0), "{:?}", a.notes);
+}
