@@ -380,8 +380,38 @@ fn bend(p) {
 /// Brings the platen down at PARAMS.speed until it carries PARAMS.touch_load, at most
 /// `travel_mm` further; returns TEST:REAS? (END:LOAD when it found the column).
 fn reseat(p, travel_mm) {
+    press(p, p.touch_load, travel_mm)
+}
+
+/// Clamps the standing column between the platen and the floor (the end caps of bending
+/// and vibration) with PARAMS.clamp [N, the lab's] times the test's gravity (`column`'s
+/// `gravity`, from `lighten`: the clamp bears on the column in the lab's proportion to its
+/// weight). The caps hold a column "at its pre-strain" in the lab; the model's column,
+/// soft while built, keeps almost none of its pre-strain's load once the mould is off (a
+/// few mN, the touch load's order), and lying on the supports with nothing pressing its
+/// flat layers together it slumps onto the floor within 0.1 s (docs/specimen.md). The
+/// platen comes down at PARAMS.speed until the load is reached, at most PARAMS.sag_max of
+/// the column's height. Returns how far it pressed [mm].
+fn clamp(p, column) {
+    let load = p.clamp * column.gravity;
+    if load <= p.touch_load {
+        return 0.0;
+    }
+    let start = query_num("instron", "CROS:POS?");
+    let reason = press(p, load, p.sag_max * column.height_mm);
+    if reason != "END:LOAD" {
+        throw `clamping the column to ${fixed(load, 4)} N: the platen came ${fixed(p.sag_max * column.height_mm, 2)} mm down without reaching it (TEST:REAS? ${reason})`;
+    }
+    let pressed = start - query_num("instron", "CROS:POS?");
+    log(`clamped the column at ${fixed(load, 4)} N (${p.clamp} N in the lab's proportion to its weight): pressed ${fixed(pressed, 3)} mm`);
+    pressed
+}
+
+/// Brings the platen down at PARAMS.speed until it carries `load` [N], at most `travel_mm`
+/// further; returns TEST:REAS? (END:LOAD when it got there).
+fn press(p, load, travel_mm) {
     command("instron", "TEST:END:CLE");
-    command("instron", `TEST:END:LOAD ${p.touch_load}`);
+    command("instron", `TEST:END:LOAD ${load}`);
     command("instron", `TEST:END:EXT ${query_num("instron", "MEAS:EXT?") + travel_mm}`);
     command("instron", `CROS:SPE ${p.speed}`);
     command("instron", "FRAM:UNL");

@@ -44,9 +44,9 @@ pub struct Turned {
     pub tilt: Real,
 }
 
-/// Turns the column standing between `floor` and `platen` onto the bending supports: the
-/// bodies centred within `reach` [m] of the axis (the particles that fell off stay where
-/// they lie). See the module docs.
+/// Turns the column standing between `floor` and `platen` onto the bending supports: every
+/// body but those that fell off (lying on the floor, centred beyond `reach` [m] of the
+/// axis), which stay where they lie. See the module docs.
 pub fn turn_onto_supports(world: &mut World, reach: Real) -> Result<Turned, String> {
     let floor = wall(world, "floor")?;
     let platen = wall(world, "platen")?;
@@ -85,14 +85,30 @@ pub fn turn_onto_supports(world: &mut World, reach: Real) -> Result<Turned, Stri
     let centre = vector(0.0, 0.0, 0.5 * (bottom + top));
     let quarter = Rotation::from_axis_angle(&Vector::y_axis(), 0.5 * std::f64::consts::PI);
     // Held by particle: a flexible particle's beads go with its centre.
+    // A particle fell off if it lies on the floor beyond `reach`: its centre is lower than
+    // its own reach (its template's bounding radius). One beyond `reach` but higher hangs
+    // on the column and turns with it (left where it was, it would float where the lying
+    // column comes to be).
     let centres = particle_centres(world);
+    let floor_z = world.walls.walls[floor].origin.z;
+    let fallen: Vec<bool> = world
+        .particles()
+        .iter()
+        .zip(&centres)
+        .map(|(part, p)| {
+            let t = &world.templates[part.template.0 as usize];
+            let size = t
+                .spheres
+                .iter()
+                .map(|sp| sp.centre.norm() + sp.radius)
+                .fold(0.0, Real::max);
+            p.x.hypot(p.y) > reach && p.z <= floor_z + size
+        })
+        .collect();
     let held: Vec<bool> = world
         .particle_of_bodies()
         .iter()
-        .map(|&k| {
-            let p = centres[k as usize];
-            p.x.hypot(p.y) <= reach
-        })
+        .map(|&k| !fallen[k as usize])
         .collect();
     let s = &world.spheres;
     let d_min = 2.0 * world.min_radius();
@@ -132,6 +148,27 @@ pub fn turn_onto_supports(world: &mut World, reach: Real) -> Result<Turned, Stri
         ));
     }
     let new_centre = vector(0.0, 0.0, axis);
+    // The particles that fell off stay on the floor: none may lie where the column comes
+    // to rest.
+    {
+        let s = &world.spheres;
+        for k in (0..s.len()).filter(|&k| !held[s.body[k] as usize]) {
+            let hit = turned.iter().find(|&&j| {
+                let p = new_centre + turn * (s.position[j] - centre);
+                (p - s.position[k]).norm() < s.radius[j] + s.radius[k]
+            });
+            if let Some(&j) = hit {
+                return Err(format!(
+                    "turned, the column (body {}) would lie on body {}, which fell off and lies at ({:.1}, {:.1}, {:.1}) mm",
+                    s.body[j],
+                    s.body[k],
+                    s.position[k].x * 1e3,
+                    s.position[k].y * 1e3,
+                    s.position[k].z * 1e3
+                ));
+            }
+        }
+    }
     for i in (0..world.bodies.len()).filter(|&i| held[i]) {
         let p = world.bodies.position[i];
         let q = world.bodies.orientation[i];
@@ -429,6 +466,41 @@ mod tests {
         assert!(world.contacts.wall_history[..nw]
             .iter()
             .all(|w| *w == Vector::zeros()));
+    }
+
+    /// A particle that fell off (on the floor, beyond the reach) stays where it lies; one
+    /// beyond the reach that hangs on the column, above the floor, turns with it.
+    #[test]
+    fn fallen_particles_stay_and_hanging_ones_turn() {
+        let params = RigParams::small();
+        let mut rig = rig::build(&params).unwrap();
+        let sphere = rig.shapes.iter().find(|(k, _)| k == "SPHERE").unwrap().1;
+        let world = &mut rig.world;
+        for m in rig.mould {
+            world.walls.walls[m.0 as usize].active = false;
+        }
+        let r = 0.5 * params.d;
+        let middle = 0.5 * world.walls.walls[rig.platen.0 as usize].origin.z;
+        for dz in [-0.6, 0.0, 0.6] {
+            let z = middle + dz * params.span;
+            world.add_body(sphere, rig.grain, BodyState::at(vector(0.0, 0.0, z)));
+        }
+        let reach = 0.02;
+        let fallen = vector(0.025, 0.0, r);
+        let hanging = vector(0.0, 0.025, middle);
+        for p in [fallen, hanging] {
+            world.add_body(sphere, rig.grain, BodyState::at(p));
+        }
+        turn_onto_supports(world, reach).unwrap();
+        assert_eq!(world.bodies.position[3], fallen);
+        // The hanging one turned with the column: it was level with the middle sphere, 25 mm
+        // aside in y, and is so still.
+        let middle_sphere = world.bodies.position[1];
+        let turned = world.bodies.position[4];
+        assert!(
+            (turned - middle_sphere - vector(0.0, 0.025, 0.0)).norm() < 1e-9,
+            "{turned:?} against {middle_sphere:?}"
+        );
     }
 
     /// A column of spheres whose `profile(x)` gives its radius at x (lying along x, centred

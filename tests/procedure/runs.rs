@@ -58,7 +58,11 @@ fn telemetry(path: &std::path::Path, topic: &str) -> Vec<serde_json::Value> {
 fn pull_test_lifts_the_hook_and_reruns_identically() {
     let dir = TempDir::new("procedure-pull");
     let path = dir.file("pull.mcap");
-    run("pull", &["rig=small", "count=30", "cover=10", "lift=10"], &path);
+    run(
+        "pull",
+        &["rig=small", "count=30", "cover=10", "lift=10"],
+        &path,
+    );
     let n = counts(&path);
     assert!(n["/dem/particles"] >= 3 && n["/dem/stats"] > 100, "{n:?}");
     let samples = telemetry(&path, "/instron/telemetry");
