@@ -24,7 +24,7 @@ fn params() {
         sag_max: #{ value: 0.2, min: 0.01, max: 1.0, doc: "a column stands if, after un-moulding, the platen finds it again within this fraction of its height" },
         stand: #{ value: 0.05, min: 0.0, max: 10.0, doc: "time the column stands before it is turned [s]" },
         settle: #{ value: 0.1, min: 0.0, max: 10.0, doc: "time the turned column settles on the supports [s]" },
-        clamp: #{ value: 1.0, min: 0.0, max: 1000.0, doc: "load the end caps clamp the column with before it is turned [N, the lab's; scaled with gravity in the test]: the model's column keeps almost none of its pre-strain's load once free, and unclamped it slumps off the supports (docs/specimen.md); 0: as the re-seat left it" },
+        clamp: #{ value: 0.0, min: 0.0, max: 1000.0, doc: "load the end caps clamp the column with before it is turned [N, the lab's; scaled with gravity in the test] (0: as the re-seat left it, a few mN: the model's column keeps almost none of its pre-strain's load once free). Lying on the supports, the default column slumps onto the floor within 0.1 s clamped or not (1 N tried; docs/specimen.md)" },
         time_scale: #{ value: 120.0, min: 1.0, max: 1e6, doc: "speed / lab_speed (recorded for the validator)" },
         rig: #{ value: "full", choices: ["full", "small"], doc: "rig size: full (50 x 100 mm mould) or small (30 x 60 mm: too narrow for a Z column to stand)" },
         friction: #{ value: 0.5, min: 0.0, max: 2.0, doc: "friction coefficient of the grains (on each other and on the platens)" },

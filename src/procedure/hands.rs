@@ -169,19 +169,7 @@ pub fn turn_onto_supports(world: &mut World, reach: Real) -> Result<Turned, Stri
             }
         }
     }
-    for i in (0..world.bodies.len()).filter(|&i| held[i]) {
-        let p = world.bodies.position[i];
-        let q = world.bodies.orientation[i];
-        world.set_body_state(
-            BodyId(i as u32),
-            BodyState {
-                position: new_centre + turn * (p - centre),
-                orientation: turn * q,
-                velocity: Vector::zeros(),
-                angular_velocity: Vector::zeros(),
-            },
-        );
-    }
+    turn_held(world, &held, turn, centre, new_centre);
     // The caps hold the ends where the floor and the platen held them, tilted with the
     // column: cap-x (normal +x) at the floor's end, cap+x (normal -x) at the platen's.
     for (k, sign) in [(caps[0], -1.0), (caps[1], 1.0)] {
@@ -196,10 +184,45 @@ pub fn turn_onto_supports(world: &mut World, reach: Real) -> Result<Turned, Stri
     for k in supports {
         world.walls.walls[k].active = true;
     }
-    // The tangential springs are world-frame displacements: those between two turned
-    // spheres turn with them (left as they were, each would push 90 degrees off its
-    // contact's slip, and the hooks' friction would start from a wrong state). The turned
-    // spheres leave the walls they touched, whose springs end.
+    // The turned spheres leave the walls they touched, whose springs end.
+    let nw = world.contacts.wall_history_walls;
+    if nw > 0 {
+        let s = &world.spheres;
+        for (k, h) in world.contacts.wall_history.iter_mut().enumerate() {
+            if held[s.body[k / nw] as usize] {
+                *h = Vector::zeros();
+            }
+        }
+    }
+    world.contacts.invalidate();
+    world.touch();
+    Ok(Turned {
+        length,
+        top: axis + highest,
+        axis,
+        tilt: laid.angle,
+    })
+}
+
+/// Moves the bodies flagged in `held` rigidly by `turn` about `centre`, to `new_centre`,
+/// at rest. The tangential springs are world-frame displacements: those between two held
+/// spheres, and those of held spheres on walls, turn with them (left as they were, each
+/// would push off its contact's slip, and the hooks' friction would start from a wrong
+/// state). The caller ends those on walls that did not turn with the bodies.
+fn turn_held(world: &mut World, held: &[bool], turn: Rotation, centre: Vector, new_centre: Vector) {
+    for i in (0..world.bodies.len()).filter(|&i| held[i]) {
+        let p = world.bodies.position[i];
+        let q = world.bodies.orientation[i];
+        world.set_body_state(
+            BodyId(i as u32),
+            BodyState {
+                position: new_centre + turn * (p - centre),
+                orientation: turn * q,
+                velocity: Vector::zeros(),
+                angular_velocity: Vector::zeros(),
+            },
+        );
+    }
     let sphere_held: Vec<bool> = {
         let s = &world.spheres;
         (0..s.len()).map(|k| held[s.body[k] as usize]).collect()
@@ -214,18 +237,12 @@ pub fn turn_onto_supports(world: &mut World, reach: Real) -> Result<Turned, Stri
     if nw > 0 {
         for (k, h) in c.wall_history.iter_mut().enumerate() {
             if sphere_held[k / nw] {
-                *h = Vector::zeros();
+                *h = turn * *h;
             }
         }
     }
     world.contacts.invalidate();
     world.touch();
-    Ok(Turned {
-        length,
-        top: axis + highest,
-        axis,
-        tilt: laid.angle,
-    })
 }
 
 /// Where a turned column rests on the supports: its axis's height and tilt.
@@ -501,6 +518,75 @@ mod tests {
             (turned - middle_sphere - vector(0.0, 0.025, 0.0)).norm() < 1e-9,
             "{turned:?} against {middle_sphere:?}"
         );
+    }
+
+    /// A bed of rigid Z poured onto a floor and left to settle, turned by hand by half a
+    /// turn about the vertical (under which the floor and gravity are the same), goes on
+    /// as the bed left alone does, turned: every body within a thousandth of a sphere
+    /// radius after 2000 steps. The hand's turn changes nothing of the physics: the
+    /// contacts, their tangential springs (between the spheres and on the floor) and the
+    /// forces all turn with the bodies.
+    #[test]
+    fn a_bed_turned_by_hand_about_the_vertical_goes_on_as_it_was() {
+        use crate::dem::{
+            pour, BodyTemplate, CylinderRegion, Material, PourParams, Shape, Wall, WallShape,
+            WorldParams,
+        };
+        let d = 1.3e-3;
+        let mut world = World::new(WorldParams::default());
+        let grain = world
+            .add_material(Material {
+                name: "grain".into(),
+                young: 1e7,
+                poisson: 0.3,
+                density: 1170.0,
+                friction: 0.5,
+                restitution: 0.5,
+            })
+            .unwrap();
+        world.add_wall(Wall::new(
+            "floor",
+            WallShape::Plane {
+                normal: vector(0.0, 0.0, 1.0),
+            },
+            grain,
+            Vector::zeros(),
+        ));
+        let z = world.add_template(BodyTemplate::new(&Shape::z(d), 1170.0));
+        let region = CylinderRegion {
+            base: Vector::zeros(),
+            radius: 0.015,
+            height: 0.06,
+        };
+        pour(&mut world, z, grain, &region, &PourParams::new(60, 3)).unwrap();
+        let mut pipeline = Pipeline::new(1);
+        pipeline.run(&mut world, 20_000).unwrap();
+        assert!(world.contacts.touching > 60, "a bed, not a gas");
+        let mut turned = world.clone();
+        let half = Rotation::from_axis_angle(&Vector::z_axis(), std::f64::consts::PI);
+        let held = vec![true; world.bodies.len()];
+        // At rest, as the hand leaves it: the bed left alone is stopped too.
+        for i in 0..world.bodies.len() {
+            let (p, q) = (world.bodies.position[i], world.bodies.orientation[i]);
+            let state = BodyState {
+                orientation: q,
+                ..BodyState::at(p)
+            };
+            world.set_body_state(BodyId(i as u32), state);
+        }
+        turn_held(&mut turned, &held, half, Vector::zeros(), Vector::zeros());
+        let mut other = Pipeline::new(1);
+        pipeline.run(&mut world, 2000).unwrap();
+        other.run(&mut turned, 2000).unwrap();
+        let r = 0.5 * d;
+        let worst = (0..world.bodies.len())
+            .map(|i| (half * world.bodies.position[i] - turned.bodies.position[i]).norm())
+            .fold(0.0, Real::max);
+        assert!(
+            worst < 1e-3 * r,
+            "a body {worst} m from where the bed left alone put it"
+        );
+        assert_eq!(world.contacts.touching, turned.contacts.touching);
     }
 
     /// A column of spheres whose `profile(x)` gives its radius at x (lying along x, centred
