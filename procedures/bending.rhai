@@ -23,7 +23,8 @@ fn params() {
         mould_speed: #{ value: 50.0, min: 0.01, max: 100.0, doc: "speed of the mould halves when opening [mm/s]" },
         sag_max: #{ value: 0.2, min: 0.01, max: 1.0, doc: "a column stands if, after un-moulding, the platen finds it again within this fraction of its height" },
         stand: #{ value: 0.05, min: 0.0, max: 10.0, doc: "time the column stands before it is turned [s]" },
-        settle: #{ value: 0.1, min: 0.0, max: 10.0, doc: "time the turned column settles on the supports [s]" },
+        settle: #{ value: 0.1, min: 0.0, max: 10.0, doc: "time the turned column settles on the supports [s] (under gravity scaled to g, times 1 / sqrt(g): the same motion, slower)" },
+        slump: #{ value: 0.1, min: 0.0, max: 1.0, doc: "the lying column has slumped (a failed specimen) if its top at mid-span falls by more than this fraction of the mould's diameter while it settles on the supports" },
         clamp: #{ value: 0.0, min: 0.0, max: 1000.0, doc: "load the end caps clamp the column with before it is turned [N, the lab's; scaled with gravity in the test] (0: as the re-seat left it, a few mN: the model's column keeps almost none of its pre-strain's load once free). Lying on the supports, the default column slumps onto the floor within 0.1 s clamped or not (1 N tried; docs/specimen.md)" },
         time_scale: #{ value: 120.0, min: 1.0, max: 1e6, doc: "speed / lab_speed (recorded for the validator)" },
         rig: #{ value: "full", choices: ["full", "small"], doc: "rig size: full (50 x 100 mm mould) or small (30 x 60 mm: too narrow for a Z column to stand)" },
@@ -49,8 +50,19 @@ column::clamp(PARAMS, col);
 stage("turn onto the supports");
 let turned = turn_onto_supports();
 log(`turned: ${fixed(turned.length_mm, 2)} mm long, laid on the supports tilted ${fixed(turned.tilt_deg, 2)} deg, top at ${fixed(turned.top_mm, 2)} mm`);
-wait(PARAMS.settle);
+// Whether it lies on the supports as a beam: its top at mid-span (the highest sphere top
+// within the mould's radius of the vertical axis) before and after it settles.
+// Under gravity scaled to g (column::lighten) everything moves sqrt(1 / g) times slower.
+let settle = PARAMS.settle / col.gravity.sqrt();
+let lying = query_num("clamshell", "MEAS:HEIG?");
+wait(settle);
 snapshot();
+let settled = query_num("clamshell", "MEAS:HEIG?");
+if lying - settled > PARAMS.slump * col.diameter_mm {
+    specimen_failed(`the column slumped on the supports: its top at mid-span fell from ${fixed(lying, 2)} to ${fixed(settled, 2)} mm in ${fixed(settle, 3)} s (more than ${PARAMS.slump} of its ${fixed(col.diameter_mm, 1)} mm diameter)`);
+    return;
+}
+log(`the column lies on the supports: its top at mid-span ${fixed(lying, 2)} mm, ${fixed(settled, 2)} mm after ${fixed(settle, 3)} s`);
 // Back to SETUP to change fixtures (the column no longer touches the platen).
 command("instron", "FRAM:RET");
 query("instron", "*OPC?");

@@ -34,6 +34,11 @@ import "column" as column;
 plan(1.0 + PARAMS.lift / (PARAMS.speed / 60.0));
 column::pour(PARAMS);
 stage("place the hook");
+// The cover's stream needs the crosshead (the wire's anchor) clear above the mould: it goes
+// up before the hook is tied.
+if PARAMS.cover > 0 {
+    column::move_to(rig().mould_height_mm + PARAMS.drop + 30.0);
+}
 let hook = place_hook(PARAMS.hook, PARAMS.wire);
 log(`hook laid at ${fixed(hook.z_mm, 2)} mm on a bed ${fixed(hook.bed_top_mm, 2)} mm high`);
 wait(PARAMS.settle);

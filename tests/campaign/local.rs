@@ -218,7 +218,7 @@ fn a_bad_campaign_file_is_refused_with_file_line_and_key() {
         "{msg}"
     );
     assert!(
-        msg.ends_with("pull has no parameter `eps0`; its parameters are: count, drop, friction, hook, layers, lift, particles, pour, rate, rig, seed, settle, shape, speed, tilt, trials, wire, young, young_build"),
+        msg.ends_with("pull has no parameter `eps0`; its parameters are: count, cover, drop, friction, hook, layers, lift, particles, pour, rate, rig, seed, settle, shape, speed, tilt, trials, wire, young, young_build"),
         "{msg}"
     );
     let file = write(

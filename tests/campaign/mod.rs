@@ -41,7 +41,7 @@ rig = "small"
 [[study]]
 name = "pull"
 procedure = "pull"
-set = { pour = "cloud", count = 15, layers = 1, lift = 5 }
+set = { pour = "cloud", count = 15, layers = 1, cover = 5, lift = 5 }
 grid = { shape = ["Z", "U"], seed = { from = 1, to = 2 } }
 
 [[report]]
