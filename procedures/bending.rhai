@@ -53,7 +53,9 @@ log(`turned: ${fixed(turned.length_mm, 2)} mm long, laid on the supports tilted 
 // Whether it lies on the supports as a beam: its top at mid-span (the highest sphere top
 // within the mould's radius of the vertical axis) before and after it settles.
 // Under gravity scaled to g (column::lighten) everything moves sqrt(1 / g) times slower.
+// (The clamshell measures at its control ticks: one tick after the turn, not before.)
 let settle = PARAMS.settle / col.gravity.sqrt();
+wait(0.005);
 let lying = query_num("clamshell", "MEAS:HEIG?");
 wait(settle);
 snapshot();

@@ -443,18 +443,24 @@ mod tests {
     use crate::dem::Pipeline;
     use crate::lab::rig::{self, RigParams};
 
+    /// The small rig with its mould removed, and its sphere template.
+    fn unmoulded_small_rig() -> (RigParams, rig::Rig, crate::dem::TemplateId) {
+        let params = RigParams::small();
+        let mut rig = rig::build(&params).unwrap();
+        let sphere = rig.shapes.iter().find(|(k, _)| k == "SPHERE").unwrap().1;
+        for m in rig.mould {
+            rig.world.walls.walls[m.0 as usize].active = false;
+        }
+        (params, rig, sphere)
+    }
+
     /// Two spheres stacked on the axis, in contact, with a tangential spring along x: turned
     /// 90 degrees about y onto the supports, the spring turns with them (x to -z, normal to
     /// the new contact normal, x), and the bottom sphere's spring on the floor ends.
     #[test]
     fn the_tangential_springs_turn_with_the_column() {
-        let params = RigParams::small();
-        let mut rig = rig::build(&params).unwrap();
-        let sphere = rig.shapes.iter().find(|(k, _)| k == "SPHERE").unwrap().1;
+        let (params, mut rig, sphere) = unmoulded_small_rig();
         let world = &mut rig.world;
-        for m in rig.mould {
-            world.walls.walls[m.0 as usize].active = false;
-        }
         let r = 0.5 * params.d;
         for z in [r, 3.0 * r - 1e-3 * r] {
             world.add_body(sphere, rig.grain, BodyState::at(vector(0.0, 0.0, z)));
@@ -489,13 +495,8 @@ mod tests {
     /// beyond the reach that hangs on the column, above the floor, turns with it.
     #[test]
     fn fallen_particles_stay_and_hanging_ones_turn() {
-        let params = RigParams::small();
-        let mut rig = rig::build(&params).unwrap();
-        let sphere = rig.shapes.iter().find(|(k, _)| k == "SPHERE").unwrap().1;
+        let (params, mut rig, sphere) = unmoulded_small_rig();
         let world = &mut rig.world;
-        for m in rig.mould {
-            world.walls.walls[m.0 as usize].active = false;
-        }
         let r = 0.5 * params.d;
         let middle = 0.5 * world.walls.walls[rig.platen.0 as usize].origin.z;
         for dz in [-0.6, 0.0, 0.6] {

@@ -92,6 +92,18 @@ fn lab_scale(run: &Run) -> Option<Real> {
     (g > 0.0 && g < 1.0).then(|| 1.0 / g)
 }
 
+/// Pushes `lab_scale` ([`lab_scale`]), if the test ran under scaled gravity.
+fn push_lab_scale(run: &Run, a: &mut RunAnalysis) {
+    if let Some(scale) = lab_scale(run) {
+        a.push(
+            "lab_scale",
+            scale,
+            "1",
+            "the lab's stresses and forces over the test's: the test ran under gravity scaled by young / young_lab (docs/specimen.md)",
+        );
+    }
+}
+
 /// Pushes `key_lab`, the scalar `key` times the lab's scale ([`lab_scale`]), if the test
 /// ran under scaled gravity and `key` was computed.
 fn push_lab(
@@ -160,14 +172,7 @@ pub(crate) fn compression(run: &Run, a: &mut RunAnalysis) {
                 "strain at the largest stress",
             );
             a.compression = Some(r);
-            if let Some(scale) = lab_scale(run) {
-                a.push(
-                    "lab_scale",
-                    scale,
-                    "1",
-                    "the lab's stresses and forces over the test's: the test ran under gravity scaled by young / young_lab (docs/specimen.md)",
-                );
-            }
+            push_lab_scale(run, a);
             push_lab(
                 run,
                 a,
@@ -239,14 +244,7 @@ pub(crate) fn bending(run: &Run, a: &mut RunAnalysis) {
                 );
             }
             a.bending = Some(b);
-            if let Some(scale) = lab_scale(run) {
-                a.push(
-                    "lab_scale",
-                    scale,
-                    "1",
-                    "the lab's stresses and forces over the test's: the test ran under gravity scaled by young / young_lab (docs/specimen.md)",
-                );
-            }
+            push_lab_scale(run, a);
             push_lab(
                 run,
                 a,

@@ -142,27 +142,43 @@ fn a_vibration_run_fails_at_the_level_in_effect() {
     }
 }
 
-#[test]
-fn the_pull_cluster_is_what_hangs_on_the_hook() {
-    let dir = TempDir::new("report-pull");
-    let path = dir.file("pull.mcap");
-    let rec = recorder(&path, "pull", &[("shape", "SPHERE")], &[instron()]);
+/// A snapshot of spheres of 1 mm radius at `positions`, touching as `contacts` says.
+fn snap(positions: Vec<[f64; 3]>, contacts: Vec<ContactSnapshot>) -> ParticleSnapshot {
     let sphere = TemplateSnapshot {
         name: "sphere".into(),
         spheres: vec![[0.0, 0.0, 0.0, 1e-3]],
         volume: 4.19e-9,
         mass: 5e-6,
     };
-    // A bed of 5 spheres, top at 11 mm.
-    let bed: Vec<[f64; 3]> = (0..5).map(|k| [0.002 * k as f64, 0.0, 0.01]).collect();
-    let snap = |positions: Vec<[f64; 3]>, contacts: Vec<ContactSnapshot>| ParticleSnapshot {
+    ParticleSnapshot {
         body_orientations: vec![[0.0, 0.0, 0.0, 1.0]; positions.len()],
         body_template: vec![0; positions.len()],
-        templates: vec![sphere.clone()],
+        templates: vec![sphere],
         body_positions: positions,
         contacts,
         ..ParticleSnapshot::default()
-    };
+    }
+}
+
+/// A contact between bodies `a` and `b`.
+fn c(a: u32, b: u32) -> ContactSnapshot {
+    ContactSnapshot {
+        body: a,
+        sphere: 0,
+        other: b,
+        other_sphere: Some(0),
+        normal_force: 0.01,
+        ..ContactSnapshot::default()
+    }
+}
+
+#[test]
+fn the_pull_cluster_is_what_hangs_on_the_hook() {
+    let dir = TempDir::new("report-pull");
+    let path = dir.file("pull.mcap");
+    let rec = recorder(&path, "pull", &[("shape", "SPHERE")], &[instron()]);
+    // A bed of 5 spheres, top at 11 mm.
+    let bed: Vec<[f64; 3]> = (0..5).map(|k| [0.002 * k as f64, 0.0, 0.01]).collect();
     rec.mark(0.5, "pour", &map(json!({"count": 5})));
     rec.snapshot(0.5, &snap(bed.clone(), Vec::new()));
     rec.mark(1.0, "test_start", &map(json!({"test": "pull"})));
@@ -174,14 +190,6 @@ fn the_pull_cluster_is_what_hangs_on_the_hook() {
     end[1] = [0.0, 0.0, 0.04];
     end[4] = [0.01, 0.0, 0.03];
     end.push([0.0, 0.0, 0.05]);
-    let c = |a: u32, b: u32| ContactSnapshot {
-        body: a,
-        sphere: 0,
-        other: b,
-        other_sphere: Some(0),
-        normal_force: 0.01,
-        ..ContactSnapshot::default()
-    };
     rec.mark(2.0, "test_end", &map(json!({"test": "pull", "lifted": 4})));
     rec.snapshot(2.0, &snap(end, vec![c(0, 1), c(1, 5), c(2, 3), c(3, 0)]));
     rec.finish().unwrap();
@@ -197,20 +205,6 @@ fn a_covered_hook_is_found_by_the_mark() {
     let dir = TempDir::new("report-pull-covered");
     let path = dir.file("pull.mcap");
     let rec = recorder(&path, "pull", &[("shape", "SPHERE")], &[instron()]);
-    let sphere = TemplateSnapshot {
-        name: "sphere".into(),
-        spheres: vec![[0.0, 0.0, 0.0, 1e-3]],
-        volume: 4.19e-9,
-        mass: 5e-6,
-    };
-    let snap = |positions: Vec<[f64; 3]>, contacts: Vec<ContactSnapshot>| ParticleSnapshot {
-        body_orientations: vec![[0.0, 0.0, 0.0, 1.0]; positions.len()],
-        body_template: vec![0; positions.len()],
-        templates: vec![sphere.clone()],
-        body_positions: positions,
-        contacts,
-        ..ParticleSnapshot::default()
-    };
     // A bed of 5 spheres (top 11 mm) whose middle one, body 2, is the hook; then two more
     // poured over it (bodies 5 and 6): the bed's top is 13 mm.
     let bed: Vec<[f64; 3]> = (0..5).map(|k| [0.002 * k as f64, 0.0, 0.01]).collect();
@@ -228,14 +222,6 @@ fn a_covered_hook_is_found_by_the_mark() {
     end[1] = [0.0, 0.0, 0.014];
     end.push([0.0, 0.0, 0.04]);
     end.push([0.0, 0.0, 0.03]);
-    let c = |a: u32, b: u32| ContactSnapshot {
-        body: a,
-        sphere: 0,
-        other: b,
-        other_sphere: Some(0),
-        normal_force: 0.01,
-        ..ContactSnapshot::default()
-    };
     rec.mark(2.0, "test_end", &map(json!({"test": "pull", "lifted": 3})));
     rec.snapshot(2.0, &snap(end, vec![c(2, 5), c(5, 6), c(1, 2)]));
     rec.finish().unwrap();
