@@ -84,13 +84,11 @@ pub fn turn_onto_supports(world: &mut World, reach: Real) -> Result<Turned, Stri
     // on both supports (`lay`).
     let centre = vector(0.0, 0.0, 0.5 * (bottom + top));
     let quarter = Rotation::from_axis_angle(&Vector::y_axis(), 0.5 * std::f64::consts::PI);
-    // Held by particle: a flexible particle's beads go with its centre.
-    // A particle fell off if it lies on the floor beyond `reach`: its centre is lower than
+    // Held by particle (a flexible particle's beads go with its centre). A particle fell off if it lies on the floor beyond `reach`: its centre is lower than
     // its own reach (its template's bounding radius). One beyond `reach` but higher hangs
     // on the column and turns with it (left where it was, it would float where the lying
     // column comes to be).
     let centres = particle_centres(world);
-    let floor_z = world.walls.walls[floor].origin.z;
     let fallen: Vec<bool> = world
         .particles()
         .iter()
@@ -102,7 +100,7 @@ pub fn turn_onto_supports(world: &mut World, reach: Real) -> Result<Turned, Stri
                 .iter()
                 .map(|sp| sp.centre.norm() + sp.radius)
                 .fold(0.0, Real::max);
-            p.x.hypot(p.y) > reach && p.z <= floor_z + size
+            p.x.hypot(p.y) > reach && p.z <= bottom + size
         })
         .collect();
     let held: Vec<bool> = world
@@ -125,13 +123,7 @@ pub fn turn_onto_supports(world: &mut World, reach: Real) -> Result<Turned, Stri
         .map(|&k| (quarter * (s.position[k] - centre), s.radius[k]))
         .collect();
     let gap = 0.05 * d_min;
-    let laid = lay(
-        &spheres,
-        [s_lo, s_hi],
-        support_radius,
-        world.walls.walls[floor].origin.z,
-        gap,
-    )?;
+    let laid = lay(&spheres, [s_lo, s_hi], support_radius, bottom, gap)?;
     let turn = laid.tilt * quarter;
     let axis = laid.axis;
     let highest = spheres
