@@ -26,6 +26,7 @@ fn params() {
         mould_speed: #{ value: 50.0, min: 0.01, max: 100.0, doc: "speed of the mould halves when opening [mm/s]" },
         sag_max: #{ value: 0.2, min: 0.01, max: 1.0, doc: "a column stands if, after un-moulding, the platen finds it again within this fraction of its height" },
         stand: #{ value: 0.05, min: 0.0, max: 10.0, doc: "time the column stands free before shaking [s]" },
+        clamp: #{ value: 0.0, min: 0.0, max: 1000.0, doc: "load the end caps clamp the column with before it is shaken [N, the lab's; scaled with gravity in the test] (0: as the re-seat left it, the touch load's order: the model's column keeps almost none of its pre-strain's load once free; docs/specimen.md)" },
         frequency: #{ value: 20.0, min: 5.0, max: 2000.0, doc: "shaking frequency [Hz]" },
         start: #{ value: 0.5, min: 0.001, max: 100.0, doc: "first level Gamma [g]" },
         step: #{ value: 0.1, min: 0.0, max: 10.0, doc: "level step dGamma [g]" },
@@ -58,6 +59,7 @@ let col = column::build(p);
 if !col.standing {
     return;
 }
+column::clamp(PARAMS, col);
 if query("shaker", "MEAS:CONT?") != "1" {
     specimen_failed(`the column no longer touches its top cap after re-seating (${col.lost} particles fell off): there is nothing to shake to failure`);
     return;

@@ -5,7 +5,8 @@
 //!   pinned by fixtures (`tests/fixtures/procedures/*.rhai` and `*.expected`), and the
 //!   recording of a run that failed holds everything up to the error.
 //! - [`cli`]: `granlab run` from the command line: bad parameters, a killed run.
-//! - [`runs`]: shipped procedures run end to end on small scenes.
+//! - [`runs`]: shipped procedures run end to end on small scenes (pull, the column build,
+//!   vibration clamped between its caps).
 
 mod cli;
 mod default_column;

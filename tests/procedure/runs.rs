@@ -1,5 +1,6 @@
 //! Shipped procedures run end to end on small scenes: the pull test (a bed of 30 Z, the
-//! hook pulled 10 mm) and the column build (40 Z, pre-strain, un-mould).
+//! hook pulled 10 mm), the column build (40 Z, pre-strain, un-mould) and the vibration
+//! test's clamp (40 Z clamped at 0.05 N, shaken for one level).
 //!
 //! Physics and protocol checked from the recording: the crosshead moved exactly the
 //! commanded distance at the commanded speed (extension = v t between the test's start
@@ -172,5 +173,83 @@ fn column_is_prestrained_from_its_initial_height() {
     validated(&path, &["pre-strain"]);
     let n = counts(&path);
     assert!(n["/clamshell/telemetry"] > 100, "{n:?}");
+    check_whole(&path);
+}
+
+/// The vibration test's end caps clamp the column at `clamp` before it is shaken: the
+/// platen comes down until the load cell reads the clamp (rigid particles: the full
+/// weight, so the lab's newtons are the model's), and the shaking starts with the column
+/// pressed.
+#[test]
+fn vibration_clamps_the_column_before_it_shakes() {
+    let dir = TempDir::new("procedure-vibration-clamp");
+    let path = dir.file("vibration.mcap");
+    run(
+        "vibration",
+        &[
+            "rig=small",
+            "pour=cloud",
+            "count=40",
+            "layers=1",
+            "sag_max=1",
+            "clamp=0.05",
+            "start=0.5",
+            "maximum=0.5",
+            "time_scale=100",
+            "ramp=1",
+        ],
+        &path,
+    );
+    let log: Vec<(f64, String)> = record::messages(&path, Some(&["/log"]))
+        .unwrap()
+        .map(|m| {
+            let d = m.unwrap().data;
+            let t = &d["timestamp"];
+            (
+                t["sec"].as_f64().unwrap() + 1e-9 * t["nsec"].as_f64().unwrap(),
+                d["message"].as_str().unwrap().to_string(),
+            )
+        })
+        .collect();
+    let clamped = log
+        .iter()
+        .find(|(_, l)| l.starts_with("clamped the column at 0.0500 N"))
+        .unwrap_or_else(|| panic!("{log:?}"));
+    let marks: Vec<serde_json::Value> = record::messages(&path, Some(&["/procedure/mark"]))
+        .unwrap()
+        .map(|m| m.unwrap().data)
+        .collect();
+    let start = marks
+        .iter()
+        .find(|m| m["name"] == "test_start")
+        .unwrap()["time"]
+        .as_f64()
+        .unwrap();
+    assert!(clamped.0 <= start, "clamped at {} s, shaking from {start} s", clamped.0);
+    // Before the clamp the re-seated column carried about the touch load (2 mN); the
+    // press stopped on the clamp's load, and the column carries it (less a little
+    // relaxation once the platen stops) as the shaking starts.
+    let samples = telemetry(&path, "/instron/telemetry");
+    let load_at = |t: f64| {
+        samples
+            .iter()
+            .find(|s| s["time"].as_f64().unwrap() >= t)
+            .unwrap()["load"]
+            .as_f64()
+            .unwrap()
+    };
+    let before = samples
+        .iter()
+        .filter(|s| s["time"].as_f64().unwrap() < clamped.0 - 0.01)
+        .last()
+        .unwrap()["load"]
+        .as_f64()
+        .unwrap();
+    assert!(before < 0.01, "{before} N before the clamp");
+    let shaken = load_at(start);
+    assert!(
+        (0.045..0.06).contains(&shaken),
+        "{shaken} N as the shaking starts"
+    );
     check_whole(&path);
 }
