@@ -9,7 +9,7 @@
 //! | `mould+x`, `mould-x` | the two clamshell halves: half-cylinders of the mould radius about z | frictionless | the clamshell (apart in x, then removed) |
 //! | `platen` | plane, normal -z, pinned, above the mould | grain | the Instron crosshead (z); the shaker table (x), as the column's top cap |
 //! | `indenter` | outside cylinder along y, radius 8 mm, inactive until the bending fixture is mounted | grain | the Instron crosshead (z) |
-//! | `support-x`, `support+x` | the 3-point bending supports: outside cylinders along y, radius 8 mm, at x = -span/2 and +span/2, axes at their radius above the floor; inactive until a column is laid on them | grain | fixed |
+//! | `support-x`, `support+x` | the 3-point bending supports: outside cylinders along y, radius 8 mm, at x = -span/2 and +span/2, axes 30 mm above the floor (on the fixture's anvil, so that a column that bulged where the mould came off hangs clear of the floor between them); inactive until a column is laid on them | grain | fixed |
 //! | `cap-x`, `cap+x` | the end caps that hold a column turned for bending at its pre-strain: planes with normals +x and -x, inactive until a column is laid on the supports | frictionless | fixed |
 //!
 //! The pinned platens are the "compression platens with pinned ends": particles touching them
@@ -49,6 +49,12 @@ pub struct RigParams {
     pub indenter_radius: Real,
     /// Radius of the bending supports [m] (default: 8e-3).
     pub support_radius: Real,
+    /// Height of the bending supports' axes above the floor [m] (default: 30e-3, on the
+    /// fixture's anvil: their tops 38 mm up, so that a column lying on them clears the floor
+    /// by 38 mm less how far it bulges below them; resting on the floor, tops 16 mm up, the
+    /// column poured at random (`tilt=90`), which bulges where the mould came off, would hang
+    /// 7.7 mm into it).
+    pub support_height: Real,
     /// Span between the bending supports' axes [m] (default: 80 mm, for a column 100 mm
     /// long lying on them).
     pub span: Real,
@@ -73,6 +79,7 @@ impl Default for RigParams {
             platen_start: 0.16,
             indenter_radius: 8e-3,
             support_radius: 8e-3,
+            support_height: 30e-3,
             span: 0.08,
             dt: 5e-6,
         }
@@ -219,7 +226,7 @@ pub fn build(params: &RigParams) -> Result<Rig, crate::dem::material::MaterialEr
                 half_length: None,
             },
             grain,
-            vector(sx * params.span, 0.0, params.support_radius),
+            vector(sx * params.span, 0.0, params.support_height),
         );
         support.active = false;
         supports[k] = world.add_wall(support);
