@@ -140,7 +140,7 @@ fn pour(p) {
     mark("pour", #{ shape: p.shape, count: count, seed: p.seed, height_mm: height, method: p.pour });
     snapshot();
     if "test_s" in p {
-        plan(after_pour_s(p, height) + p.test_s);
+        plan_rest(p, after_pour_s(p, height));
     }
     height
 }
@@ -239,6 +239,31 @@ fn unmould(p, column) {
     #{ lost: lost, spread: spread, standing: standing, sag_mm: sag, height_mm: seated, found: found }
 }
 
+/// The cost per simulated second of the test after the build, in units of the build's
+/// (for `plan`): the step shrinks by sqrt(young / young_build), and a step of flexible
+/// particles costs about 2.4 times a rigid one's (1.2 against 0.5 ms for the default
+/// column's 22,800 spheres on 2 cores, `granlab bench --scene z-1000 --flexible`).
+fn test_cost(p) {
+    let cost = if "young_build" in p && p.young_build > 0.0 && "young" in p {
+        (p.young / p.young_build).sqrt()
+    } else {
+        1.0
+    };
+    if "particles" in p && p.particles == "flexible" { cost * 2.4 } else { cost }
+}
+
+/// Simulated time the test's preparation steps on its grain once the column stands [s]
+/// (roughly, for `plan`): the stiffening, and with flexible particles the lightening and
+/// the settling under the new weight (about 0.3 s on the default column), the re-seat.
+fn prepare_s(p) {
+    if "particles" in p && p.particles == "flexible" { 0.45 } else { 0.1 }
+}
+
+/// The plan from here: `build_s` more of the build, then the test at its cost.
+fn plan_rest(p, build_s) {
+    plan([[build_s, 1.0], [prepare_s(p) + p.test_s, test_cost(p)]]);
+}
+
 /// The whole column: pour, pre-strain, un-mould, re-seat; `p.test_s`, if given, is the
 /// simulated time the test after it will step [s], for the progress bar's plan. Returns the pre-strain's map with
 /// `lost`, `standing`, `sag_mm`, `seated_mm` (the column's height once re-seated) and
@@ -248,7 +273,7 @@ fn unmould(p, column) {
 /// caller then ends.
 fn build(p) {
     if "test_s" in p {
-        plan(pour_s(p) + after_pour_s(p, rig().mould_height_mm) + p.test_s);
+        plan_rest(p, pour_s(p) + after_pour_s(p, rig().mould_height_mm));
     }
     let column = prestrain(p);
     let free = unmould(p, column);
@@ -305,6 +330,10 @@ fn stiffen(p, column) {
     let sank = 0.0;
     let gravity = 1.0;
     let travel = 3.0;
+    if "test_s" in p {
+        // From here on the steps are the test's.
+        plan([[prepare_s(p) + p.test_s, test_cost(p)]]);
+    }
     if flexible {
         gravity = lighten(p);
         bend(p);

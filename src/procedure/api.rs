@@ -96,6 +96,45 @@ fn number(what: &str, v: &Dynamic) -> Res<f64> {
     }
 }
 
+/// `plan`'s argument: seconds (at cost 1), or parts `[[seconds, cost], ...]`.
+fn plan_parts(plan: &Dynamic) -> Res<Vec<(f64, f64)>> {
+    let parts = match plan.clone().try_cast::<rhai::Array>() {
+        None => vec![(number("plan", plan)?, 1.0)],
+        Some(list) => {
+            let mut parts = Vec::with_capacity(list.len());
+            for (k, part) in list.iter().enumerate() {
+                let pair = part
+                    .clone()
+                    .try_cast::<rhai::Array>()
+                    .filter(|p| p.len() == 2);
+                let Some(pair) = pair else {
+                    return fail(format!(
+                        "plan: part {k} is {part}, not [seconds, cost per simulated second]"
+                    ));
+                };
+                parts.push((number("plan", &pair[0])?, number("plan", &pair[1])?));
+            }
+            parts
+        }
+    };
+    if parts.is_empty() {
+        return fail("plan([]): plan at least one part".to_string());
+    }
+    for (k, &(seconds, cost)) in parts.iter().enumerate() {
+        if !(seconds > 0.0 && seconds.is_finite()) {
+            return fail(format!(
+                "plan: part {k}'s planned time is {seconds} s; it must be > 0 s"
+            ));
+        }
+        if !(cost > 0.0 && cost.is_finite()) {
+            return fail(format!(
+                "plan: part {k}'s cost is {cost}; it must be > 0"
+            ));
+        }
+    }
+    Ok(parts)
+}
+
 fn to_json(name: &str, key: &str, v: &Dynamic) -> Res<serde_json::Value> {
     if let Some(x) = v.clone().try_cast::<i64>() {
         Ok(serde_json::Value::from(x))
@@ -312,14 +351,11 @@ pub(crate) fn register(
         session.log(LogLevel::Info, &format!("stage: {name}"), &file, line);
     });
     let s = session.clone();
-    engine.register_fn("plan", move |seconds: Dynamic| -> Res<()> {
-        let seconds = number("plan", &seconds)?;
-        if !(seconds > 0.0 && seconds.is_finite()) {
-            return fail(format!("plan({seconds}): the planned time must be > 0 s"));
-        }
+    engine.register_fn("plan", move |plan: Dynamic| -> Res<()> {
+        let parts = plan_parts(&plan)?;
         let mut session = s.borrow_mut();
         let stepped = session.bench.stepped_time();
-        session.progress.plan(stepped, seconds);
+        session.progress.plan(stepped, &parts);
         Ok(())
     });
     let s = session.clone();

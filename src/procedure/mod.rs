@@ -34,7 +34,7 @@
 //! | `fixed(x, n) -> string` | `x` with `n` decimals, for messages |
 //! | `log(x)`, `warn(x)`, `log_debug(x)`, `debug(x)` | the procedure's log (`/log`, with file and line); `print(x)` logs without them |
 //! | `stage(name)` | names the stage the run is in (log and progress bar) |
-//! | `plan(t)` | the simulated time still to be stepped from now on, not counting time the world rests (for the progress bar and its ETA; plan again once you know more, e.g. after a pour) |
+//! | `plan(t)`, `plan([[t1, c1], [t2, c2], ...])` | the simulated time still to be stepped from now on, not counting time the world rests (for the progress bar and its ETA), as parts one after another, each `t` seconds at cost `c` per simulated second (any unit; `plan(t)` is one part); plan again once you know more, e.g. after a pour |
 //! | `specimen_failed(reason)` | the specimen failed (a column that collapsed, a fixture that lost contact): marked (`specimen`), logged, and the run's result and exit code say so; the script goes on (usually to `return`) |
 //! | `set_calm(rate)` | the viscous damping [1/s] with which a calm world that may rest is brought to rest (default 20; 0: never), see [`crate::dem::rest`]: turn it off where stability is what the test asks |
 //! | `set_young(mpa) -> map` | stiffens (or softens) the grains and every material to `mpa` MPa, with the time step of a rig built so (the same fraction of the Rayleigh time); `energy_uj`: the elastic energy this adds to the contacts as they stand [uJ], `dt_us`: the new step [us]. Do it at rest |

@@ -80,20 +80,25 @@ pub(crate) fn out_of_time(budget: std::time::Duration) -> String {
 /// The progress display: a bar on a terminal, nothing otherwise.
 ///
 /// The plan counts *stepped* simulated time: the time the DEM integrates, not the time a
-/// resting world skips ([`crate::dem::rest`]), since that is what costs. The ETA is the
-/// stepped time still planned over the rate at which the last stretch was stepped (a
-/// moving average over about [`RATE_WINDOW`] of wall time), so it follows a run whose cost
-/// per simulated second changes (a growing pour, a stiffer grain): a procedure plans again
-/// (`plan`) once it knows more, e.g. how many particles the pour put in.
+/// resting world skips ([`crate::dem::rest`]), since that is what costs. It is a list of
+/// parts, each so many stepped seconds at a cost per simulated second (in a unit of the
+/// procedure's choosing: a column built on the soft grain's step and tested on a stiffer
+/// grain's, with flexible particles, plans the test's seconds at the build's cost times
+/// the ratio of the steps and of the costs per step). The ETA is the work still planned
+/// over the rate at which the last stretch was worked (a moving average over about
+/// [`RATE_WINDOW`] of wall time), so it counts the slower test ahead while the column is
+/// still being built, and follows a run whose cost changes otherwise (a growing pour): a
+/// procedure plans again (`plan`) once it knows more, e.g. how many particles the pour put
+/// in, or when a part begins whose cost it can state better. The bar is the wall time
+/// gone over that and the ETA.
 pub(crate) struct Progress {
     bar: ProgressBar,
     started: Instant,
     last_draw: Instant,
-    /// Stepped simulated time at which the plan ends [s] (0: no plan).
-    planned_end: Real,
-    /// Stepped simulated time when the plan was made [s].
-    planned_from: Real,
-    /// The last rate sample: wall time, stepped time, and the smoothed rate [s/s].
+    /// The plan's parts: the stepped simulated time at which each ends [s] and its cost per
+    /// simulated second (empty: no plan).
+    parts: Vec<(Real, Real)>,
+    /// The last rate sample: wall time, stepped time, and the smoothed rate [work/s].
     rate: Option<(Instant, Real, Real)>,
     stage: String,
 }
@@ -117,20 +122,47 @@ impl Progress {
             bar,
             started: Instant::now(),
             last_draw: Instant::now(),
-            planned_end: 0.0,
-            planned_from: 0.0,
+            parts: Vec::new(),
             rate: None,
             stage: String::new(),
         }
     }
 
-    /// Plans `seconds` of simulated time still to be stepped from `stepped` [s] on.
-    pub(crate) fn plan(&mut self, stepped: Real, seconds: Real) {
-        self.planned_from = stepped;
-        self.planned_end = stepped + seconds;
+    /// Plans the simulated time still to be stepped from `stepped` [s] on: `parts`, each
+    /// (seconds, cost per simulated second), one after another.
+    pub(crate) fn plan(&mut self, stepped: Real, parts: &[(Real, Real)]) {
+        let mut end = stepped;
+        self.parts = parts
+            .iter()
+            .map(|&(seconds, cost)| {
+                end += seconds;
+                (end, cost)
+            })
+            .collect();
     }
 
-    /// The smoothed stepping rate [simulated s per wall s] after a sample at `stepped`.
+    /// Stepped simulated time at which the plan ends [s] (0: no plan).
+    fn planned_end(&self) -> Real {
+        self.parts.last().map_or(0.0, |p| p.0)
+    }
+
+    /// The planned work of stepping from `a` to `b` [s]: each stretch at the cost of the
+    /// part it falls in (before the plan, the first part's; past it, the last part's).
+    fn work(&self, a: Real, b: Real) -> Real {
+        let mut work = 0.0;
+        let mut from = a;
+        for (k, &(end, cost)) in self.parts.iter().enumerate() {
+            let last = k + 1 == self.parts.len();
+            let to = if last { b } else { end.min(b) };
+            if to > from {
+                work += (to - from) * cost;
+                from = to;
+            }
+        }
+        work
+    }
+
+    /// The smoothed working rate [work per wall s] after a sample at `stepped`.
     fn sample_rate(&mut self, stepped: Real) -> Option<Real> {
         let now = Instant::now();
         match self.rate {
@@ -143,7 +175,7 @@ impl Progress {
                 if wall < 0.5 {
                     return (smoothed > 0.0).then_some(smoothed);
                 }
-                let recent = (stepped - from) / wall;
+                let recent = self.work(from, stepped) / wall;
                 let w = (wall / RATE_WINDOW).min(1.0);
                 let rate = if smoothed > 0.0 {
                     smoothed + w * (recent - smoothed)
@@ -167,26 +199,19 @@ impl Progress {
         let rtf = if wall > 0.0 { t / wall } else { 0.0 };
         let rate = self.sample_rate(stepped);
         let mut msg = format!("t = {t:.3} s");
-        if self.planned_end > 0.0 {
-            msg.push_str(&format!(
-                "  stepped {stepped:.3} of {:.3} s",
-                self.planned_end
-            ));
-            let span = self.planned_end - self.planned_from;
-            let done = if span > 0.0 {
-                (stepped - self.planned_from) / span
-            } else {
-                1.0
-            };
-            self.bar
-                .set_position((1000.0 * done.clamp(0.0, 1.0)) as u64);
+        let planned_end = self.planned_end();
+        if planned_end > 0.0 {
+            msg.push_str(&format!("  stepped {stepped:.3} of {planned_end:.3} s"));
         }
         msg.push_str(&format!("  RTF {rtf:.4}"));
-        if let (true, Some(rate)) = (self.planned_end > stepped, rate) {
-            msg.push_str(&format!(
-                "  ETA {}",
-                clock((self.planned_end - stepped) / rate)
-            ));
+        if let (true, Some(rate)) = (planned_end > stepped, rate) {
+            // The bar shows the wall time gone over the time gone and the time to go, so
+            // it neither runs ahead while the cheap part is stepped nor jumps back when
+            // the procedure plans again.
+            let eta = self.work(stepped, planned_end) / rate;
+            msg.push_str(&format!("  ETA {}", clock(eta)));
+            self.bar
+                .set_position((1000.0 * wall / (wall + eta)).clamp(0.0, 1000.0) as u64);
         }
         if !self.stage.is_empty() {
             msg.push_str(&format!("  {}", self.stage));
@@ -411,5 +436,31 @@ impl Session {
             return;
         };
         r.snapshot(self.bench.time(), &snapshot(&self.bench.world));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Progress;
+
+    /// A plan of 2 s at cost 1 then 1 s at cost 8 (a test on a step three times shorter
+    /// and a step 2.7 times dearer): 10 units of work in all, 8 of them in the last
+    /// second, whatever stretch of it is asked; stepping past the plan goes on at the
+    /// last part's cost, and before it at the first's.
+    #[test]
+    fn the_plan_weighs_each_part_by_its_cost() {
+        let mut p = Progress::new(false);
+        p.plan(0.5, &[(2.0, 1.0), (1.0, 8.0)]);
+        assert_eq!(p.planned_end(), 3.5);
+        assert_eq!(p.work(0.5, 3.5), 10.0);
+        assert_eq!(p.work(2.5, 3.5), 8.0);
+        assert_eq!(p.work(2.0, 3.0), 0.5 + 4.0);
+        assert_eq!(p.work(3.5, 4.0), 4.0);
+        assert_eq!(p.work(0.0, 0.5), 0.5);
+        assert_eq!(p.work(3.0, 2.0), 0.0);
+        // Planned again, the old parts are gone.
+        p.plan(1.0, &[(1.0, 3.0)]);
+        assert_eq!(p.work(1.0, 2.0), 3.0);
+        assert_eq!(p.work(0.0, 1.0), 3.0);
     }
 }
