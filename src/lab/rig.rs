@@ -10,7 +10,7 @@
 //! | `platen` | plane, normal -z, pinned, above the mould | grain | the Instron crosshead (z); the shaker table (x), as the column's top cap |
 //! | `indenter` | outside cylinder along y, radius 8 mm, inactive until the bending fixture is mounted | grain | the Instron crosshead (z) |
 //! | `support-x`, `support+x` | the 3-point bending supports: outside cylinders along y, radius 8 mm, at x = -span/2 and +span/2, axes 30 mm above the floor (on the fixture's anvil, so that a column that bulged where the mould came off hangs clear of the floor between them); inactive until a column is laid on them | grain | fixed |
-//! | `cap-x`, `cap+x` | the end caps that hold a column turned for bending at its pre-strain: planes with normals +x and -x, inactive until a column is laid on the supports | frictionless | fixed |
+//! | `cap-x`, `cap+x` | the end caps that hold a column turned for bending at its pre-strain: planes with normals +x and -x, pinned (the SPEC's tacks: the column's end faces cannot slide on them), inactive until a column is laid on the supports | grain | fixed |
 //!
 //! The pinned platens are the "compression platens with pinned ends": particles touching them
 //! cannot slide on them. Nothing is poured: the clamshell twin pours from its hopper.
@@ -238,9 +238,10 @@ pub fn build(params: &RigParams) -> Result<Rig, crate::dem::material::MaterialEr
             WallShape::Plane {
                 normal: vector(sx, 0.0, 0.0),
             },
-            slick,
+            grain,
             vector(-0.5 * sx * params.mould_height, 0.0, 0.0),
         );
+        cap.pinned = true;
         cap.active = false;
         caps[k] = world.add_wall(cap);
     }

@@ -3,11 +3,13 @@
 //!
 //! - [`turn_onto_supports`]: the column, held at its pre-strain between its end caps, is
 //!   turned 90 degrees about y so that it lies along x on the 3-point bending supports.
-//!   The caps become the walls `cap-x` and `cap+x` (fixed, frictionless planes at the
-//!   column's ends, so the pre-strain is held while the column bends), the supports become
-//!   active, and the column is laid on them: lowered, and tilted a little about y, until it
-//!   is a small gap above each.
-//!   The tangential springs between its spheres turn with it; those on walls end.
+//!   The caps become the walls `cap-x` and `cap+x` (fixed planes at the column's ends,
+//!   pinned as the platens are: the SPEC's tacks, so the pre-strain is held and the end
+//!   faces cannot slide while the column bends), the supports become active, and the
+//!   column is laid on them: lowered, and tilted a little about y, until it is a small gap
+//!   above each.
+//!   The tangential springs between its spheres turn with it, and so do those on the
+//!   floor and the platen, onto the caps that take their place; those on other walls end.
 //! - [`place_hook`]: a hook particle is laid, backbone along x, on the axis of an as-poured
 //!   bed, as deep as it goes into the top layer without overlapping a particle, and tied
 //!   by a wire (the world's first tether, critically damped for the hook's mass) to the
@@ -176,13 +178,22 @@ pub fn turn_onto_supports(world: &mut World, reach: Real) -> Result<Turned, Stri
     for k in supports {
         world.walls.walls[k].active = true;
     }
-    // The turned spheres leave the walls they touched, whose springs end.
+    // The caps are the floor and the platen turned with the column: the springs of the
+    // spheres pinned on those (turned with them by `turn_held`) go onto the caps (cap-x
+    // from the floor, cap+x from the platen), so the column's ends stay held as they were;
+    // the turned spheres leave the other walls they touched, whose springs end.
     let nw = world.contacts.wall_history_walls;
     if nw > 0 {
         let s = &world.spheres;
-        for (k, h) in world.contacts.wall_history.iter_mut().enumerate() {
-            if held[s.body[k / nw] as usize] {
-                *h = Vector::zeros();
+        let h = &mut world.contacts.wall_history;
+        for k in (0..s.len()).filter(|&k| held[s.body[k] as usize]) {
+            let slots = &mut h[k * nw..(k + 1) * nw];
+            let ends = [floor, platen].map(|w| slots.get(w).copied());
+            slots.fill(Vector::zeros());
+            for (cap, end) in caps.iter().zip(ends) {
+                if let (Some(slot), Some(v)) = (slots.get_mut(*cap), end) {
+                    *slot = v;
+                }
             }
         }
     }
@@ -448,7 +459,9 @@ mod tests {
 
     /// Two spheres stacked on the axis, in contact, with a tangential spring along x: turned
     /// 90 degrees about y onto the supports, the spring turns with them (x to -z, normal to
-    /// the new contact normal, x), and the bottom sphere's spring on the floor ends.
+    /// the new contact normal, x), and the bottom sphere's spring on the floor turns onto
+    /// the cap that takes the floor's place (`cap-x`), tilted with the column; its other
+    /// wall springs are none.
     #[test]
     fn the_tangential_springs_turn_with_the_column() {
         let (params, mut rig, sphere) = unmoulded_small_rig();
@@ -471,16 +484,27 @@ mod tests {
         let h = vector(1e-6, 0.0, 0.0);
         c.history[k] = h;
         let nw = c.wall_history_walls;
-        c.wall_history[rig.floor.0 as usize] = vector(0.0, 2e-6, 0.0);
-        turn_onto_supports(world, 1.0).unwrap();
+        let floor_spring = vector(2e-6, 0.0, 0.0);
+        c.wall_history[rig.floor.0 as usize] = floor_spring;
+        let laid = turn_onto_supports(world, 1.0).unwrap();
         let turned = world.contacts.history[k];
         assert!(
             (turned - vector(0.0, 0.0, -1e-6)).norm() < 1e-15,
             "{turned:?}"
         );
-        assert!(world.contacts.wall_history[..nw]
+        let cap = rig.caps[0].0 as usize;
+        let walls = &world.contacts.wall_history[..nw];
+        let tilt = Rotation::from_axis_angle(&Vector::y_axis(), laid.tilt);
+        let expected = tilt * vector(0.0, 0.0, -2e-6);
+        assert!(
+            (walls[cap] - expected).norm() < 1e-15,
+            "{:?} against {expected:?}",
+            walls[cap]
+        );
+        assert!(walls
             .iter()
-            .all(|w| *w == Vector::zeros()));
+            .enumerate()
+            .all(|(w, h)| w == cap || *h == Vector::zeros()));
     }
 
     /// A particle that fell off (on the floor, beyond the reach) stays where it lies; one
