@@ -350,7 +350,7 @@ pub fn insert_stream(
     tries: u64,
     rng: &mut Pcg64,
 ) -> Vec<BodyId> {
-    if count == 0 || !(band.z_hi >= band.z_lo) {
+    if count == 0 || band.z_hi.is_nan() || band.z_lo.is_nan() || band.z_hi < band.z_lo {
         return Vec::new();
     }
     let t = world.templates[template.0 as usize].clone();

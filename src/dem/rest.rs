@@ -344,7 +344,7 @@ fn margin(params: &RestParams, world: &World) -> Real {
 /// every wall that touches a sphere still, every tether slack.
 fn may_rest(world: &World) -> bool {
     let g = world.params.gravity.norm();
-    if !(g > 0.0) || world.bodies.is_empty() || !world.forces_current {
+    if g.is_nan() || g <= 0.0 || world.bodies.is_empty() || !world.forces_current {
         return false;
     }
     let walls_still = world

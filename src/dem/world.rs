@@ -310,9 +310,9 @@ impl World {
         let mut particles = Vec::with_capacity(old_flex.len());
         let mut turned = 0;
         let mut group = 0;
-        for i in 0..old.len() {
+        for (i, slot) in renumber.iter_mut().enumerate() {
             let new_id = self.bodies.len() as u32;
-            renumber[i] = new_id;
+            *slot = new_id;
             let first = old.first_sphere[i] as usize;
             let count = old.sphere_count[i] as usize;
             if old.template[i] == template {

@@ -219,13 +219,14 @@ fn vibration_clamps_the_column_before_it_shakes() {
         .unwrap()
         .map(|m| m.unwrap().data)
         .collect();
-    let start = marks
-        .iter()
-        .find(|m| m["name"] == "test_start")
-        .unwrap()["time"]
+    let start = marks.iter().find(|m| m["name"] == "test_start").unwrap()["time"]
         .as_f64()
         .unwrap();
-    assert!(clamped.0 <= start, "clamped at {} s, shaking from {start} s", clamped.0);
+    assert!(
+        clamped.0 <= start,
+        "clamped at {} s, shaking from {start} s",
+        clamped.0
+    );
     // Before the clamp the re-seated column carried about the touch load (2 mN); the
     // press stopped on the clamp's load, and the column carries it (less a little
     // relaxation once the platen stops) as the shaking starts.
@@ -240,8 +241,7 @@ fn vibration_clamps_the_column_before_it_shakes() {
     };
     let before = samples
         .iter()
-        .filter(|s| s["time"].as_f64().unwrap() < clamped.0 - 0.01)
-        .last()
+        .rfind(|s| s["time"].as_f64().unwrap() < clamped.0 - 0.01)
         .unwrap()["load"]
         .as_f64()
         .unwrap();
