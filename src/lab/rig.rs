@@ -10,7 +10,7 @@
 //! | `platen` | plane, normal -z, pinned, above the mould | grain | the Instron crosshead (z); the shaker table (x), as the column's top cap |
 //! | `indenter` | outside cylinder along y, radius 8 mm, inactive until the bending fixture is mounted | grain | the Instron crosshead (z) |
 //! | `support-x`, `support+x` | the 3-point bending supports: outside cylinders along y, radius 8 mm, at x = -span/2 and +span/2, axes 30 mm above the floor (on the fixture's anvil, so that a column that bulged where the mould came off hangs clear of the floor between them); inactive until a column is laid on them | grain | fixed |
-//! | `cap-x`, `cap+x` | the end caps that hold a column turned for bending at its pre-strain: planes with normals +x and -x, pinned (the SPEC's tacks: the column's end faces cannot slide on them), inactive until a column is laid on the supports | grain | fixed |
+//! | `cap-x`, `cap+x` | the end caps that hold a column turned for bending at its pre-strain: disks of 1.5 times the mould's radius (plates: they cannot cut a particle that fell off and lies on the floor beyond the column's end) with normals +x and -x, pinned (the SPEC's tacks: the column's end faces cannot slide on them), inactive until a column is laid on the supports | grain | fixed |
 //!
 //! The pinned platens are the "compression platens with pinned ends": particles touching them
 //! cannot slide on them. Nothing is poured: the clamshell twin pours from its hopper.
@@ -231,12 +231,16 @@ pub fn build(params: &RigParams) -> Result<Rig, crate::dem::material::MaterialEr
         support.active = false;
         supports[k] = world.add_wall(support);
     }
+    // Plates, not planes: a plane through the column's end would cut the particles that
+    // fell off and lie on the floor beyond it.
+    const CAP_RADIUS: Real = 1.5;
     let mut caps = [WallId(0); 2];
     for (k, (name, sx)) in [("cap-x", 1.0), ("cap+x", -1.0)].into_iter().enumerate() {
         let mut cap = Wall::new(
             name,
-            WallShape::Plane {
+            WallShape::Disk {
                 normal: vector(sx, 0.0, 0.0),
+                radius: CAP_RADIUS * params.mould_radius,
             },
             grain,
             vector(-0.5 * sx * params.mould_height, 0.0, 0.0),

@@ -169,7 +169,9 @@ pub fn turn_onto_supports(world: &mut World, reach: Real) -> Result<Turned, Stri
     for (k, sign) in [(caps[0], -1.0), (caps[1], 1.0)] {
         let w = &mut world.walls.walls[k];
         w.origin = new_centre + laid.tilt * vector(sign * 0.5 * length, 0.0, 0.0);
-        if let crate::dem::WallShape::Plane { normal } = &mut w.shape {
+        if let crate::dem::WallShape::Plane { normal }
+        | crate::dem::WallShape::Disk { normal, .. } = &mut w.shape
+        {
             *normal = laid.tilt * vector(-sign, 0.0, 0.0);
         }
         w.velocity = Vector::zeros();
@@ -238,8 +240,13 @@ fn turn_held(world: &mut World, held: &[bool], turn: Rotation, centre: Vector, n
     }
     let nw = c.wall_history_walls;
     if nw > 0 {
-        for (k, h) in c.wall_history.iter_mut().enumerate() {
-            if sphere_held[k / nw] {
+        for (slots, _) in c
+            .wall_history
+            .chunks_mut(nw)
+            .zip(&sphere_held)
+            .filter(|(_, held)| **held)
+        {
+            for h in slots {
                 *h = turn * *h;
             }
         }
@@ -508,7 +515,10 @@ mod tests {
     }
 
     /// A particle that fell off (on the floor, beyond the reach) stays where it lies; one
-    /// beyond the reach that hangs on the column, above the floor, turns with it.
+    /// beyond the reach that hangs on the column, above the floor, turns with it. One lying
+    /// on the floor where the end cap `cap+x` comes to stand, across its plane, is not cut
+    /// by it: the caps are plates about the column's axis, not planes (a plane there ended
+    /// a run on the overlap guard, the cap 4 radii into a particle that had fallen off).
     #[test]
     fn fallen_particles_stay_and_hanging_ones_turn() {
         let (params, mut rig, sphere) = unmoulded_small_rig();
@@ -525,8 +535,23 @@ mod tests {
         for p in [fallen, hanging] {
             world.add_body(sphere, rig.grain, BodyState::at(p));
         }
+        let length = world.walls.walls[rig.platen.0 as usize].origin.z;
+        let across = vector(0.5 * length, 0.0, r);
+        world.add_body(sphere, rig.grain, BodyState::at(across));
         turn_onto_supports(world, reach).unwrap();
         assert_eq!(world.bodies.position[3], fallen);
+        let cap = &world.walls.walls[rig.caps[1].0 as usize];
+        assert!(cap.active);
+        assert!(
+            (cap.origin.x - 0.5 * length).abs() < 0.1 * length,
+            "cap+x at {:?}",
+            cap.origin
+        );
+        assert_eq!(world.bodies.position[5], across);
+        assert!(
+            cap.touch(&across, r).is_none(),
+            "the cap cuts the fallen sphere"
+        );
         // The hanging one turned with the column: it was level with the middle sphere, 25 mm
         // aside in y, and is so still.
         let middle_sphere = world.bodies.position[1];
