@@ -127,9 +127,7 @@ fn plan_parts(plan: &Dynamic) -> Res<Vec<(f64, f64)>> {
             ));
         }
         if !(cost > 0.0 && cost.is_finite()) {
-            return fail(format!(
-                "plan: part {k}'s cost is {cost}; it must be > 0"
-            ));
+            return fail(format!("plan: part {k}'s cost is {cost}; it must be > 0"));
         }
     }
     Ok(parts)
