@@ -25,7 +25,7 @@ fn params() {
         stand: #{ value: 0.05, min: 0.0, max: 10.0, doc: "time the column stands before it is turned [s]" },
         settle: #{ value: 0.1, min: 0.0, max: 10.0, doc: "time the turned column settles on the supports [s] (under gravity scaled to g, times 1 / sqrt(g): the same motion, slower)" },
         slump: #{ value: 0.1, min: 0.0, max: 1.0, doc: "the lying column has slumped (a failed specimen) if its top at mid-span falls by more than this fraction of the mould's diameter while it settles on the supports" },
-        clamp: #{ value: 0.0, min: 0.0, max: 1000.0, doc: "load the end caps clamp the column with before it is turned [N, the lab's; scaled with gravity in the test] (0: as the re-seat left it, a few mN: the model's column keeps almost none of its pre-strain's load once free). Lying on the supports, the default column slumps onto the floor within 0.1 s clamped or not (1 N tried; docs/specimen.md)" },
+        clamp: #{ value: 0.0, min: 0.0, max: 1000.0, doc: "load the end caps clamp the column with before it is turned [N, the lab's; scaled with gravity in the test] (0: as the re-seat left it, a few mN: the model's column keeps almost none of its pre-strain's load once free). Lying on the supports, the default column slumps between them within 0.1 s clamped or not (1 N tried; docs/specimen.md, Bending)" },
         time_scale: #{ value: 120.0, min: 1.0, max: 1e6, doc: "speed / lab_speed (recorded for the validator)" },
         rig: #{ value: "full", choices: ["full", "small"], doc: "rig size: full (50 x 100 mm mould) or small (30 x 60 mm: too narrow for a Z column to stand)" },
         friction: #{ value: 0.5, min: 0.0, max: 2.0, doc: "friction coefficient of the grains (on each other and on the platens)" },
