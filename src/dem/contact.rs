@@ -26,6 +26,9 @@ use crate::math::{Real, Vector};
 
 use super::material::PairCoeffs;
 
+/// Friction coefficient used for pinned walls (never slides; finite so that `mu * 0 = 0`).
+pub(crate) const PINNED_FRICTION: Real = 1.0e30;
+
 /// The effective radius `R* = ri rj / (ri + rj)` and mass `m* = 1 / (1/mi + 1/mj)` of two
 /// spheres of radii `ri`, `rj` on bodies of inverse masses `inv_mi`, `inv_mj`, with one
 /// division for both (`p = 1 / ((ri + rj) (1/mi + 1/mj))`, `R* = ri rj (1/mi + 1/mj) p`,

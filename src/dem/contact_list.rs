@@ -16,8 +16,8 @@
 
 use crate::math::{Real, Vector};
 
+use super::contact::PINNED_FRICTION;
 use super::contact::{effective, hertz_mindlin};
-use super::pipeline::PINNED_FRICTION;
 use super::world::{SphereId, World};
 
 /// What a contact is made with.

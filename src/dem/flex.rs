@@ -54,9 +54,9 @@ use rayon::prelude::*;
 
 use crate::math::{Real, Vector};
 
+use super::bodies::{BodySet, TemplateId};
 use super::mass::BodyTemplate;
 use super::material::{MaterialId, MaterialSet};
-use super::world::TemplateId;
 
 /// Particles per parallel task of [`FlexSet::evaluate`].
 const PARTICLES_PER_TASK: usize = 32;
@@ -549,9 +549,9 @@ impl FlexSet {
     /// I_c alpha` (`I_c` the inertia of the beads' centres). A bead has no spin of its own:
     /// each is given its particle's rate after the correction, `I^-1 L`. In parallel over
     /// the tasks' bodies.
-    pub(crate) fn weld_torques(&self, b: &mut super::world::BodySet, kick: bool, half: Real) {
+    pub(crate) fn weld_torques(&self, b: &mut BodySet, kick: bool, half: Real) {
         let ranges = self.task_bodies();
-        let super::world::BodySet {
+        let BodySet {
             position,
             velocity,
             mass,

@@ -489,7 +489,7 @@ mod tests {
                 b.m_eff[l] = 1.0 / rng.random_range(1e5..1e6);
                 b.delta[l] = rng.random_range(0.0..2e-5);
                 let mu = if l == 7 && round % 2 == 0 {
-                    crate::dem::pipeline::PINNED_FRICTION
+                    crate::dem::contact::PINNED_FRICTION
                 } else {
                     c.friction
                 };
@@ -503,11 +503,11 @@ mod tests {
             #[cfg(target_arch = "x86_64")]
             for (has, f) in [
                 (
-                    std::arch::is_x86_feature_detected!("avx2"),
+                    crate::dem::lanes::unit_under_test("avx2"),
                     evaluate_walls_avx2 as unsafe fn(&WallBatch, Real, &mut WallResult),
                 ),
                 (
-                    std::arch::is_x86_feature_detected!("avx512f"),
+                    crate::dem::lanes::unit_under_test("avx512f"),
                     evaluate_walls_avx512,
                 ),
             ] {

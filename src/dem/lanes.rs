@@ -263,9 +263,9 @@ unsafe fn select_near_avx2(sel: NearSelection) -> usize {
             gj[l] = load(geo[j].get());
             // Ask for the centre of the partner some pairs on, its kinematics and its
             // spring, as the AVX-512 test does.
-            super::pipeline::prefetch(&geo[sel.pairs[(e + l + 16).min(last)].partner as usize]);
-            super::pipeline::prefetch(&kin[j]);
-            super::pipeline::prefetch(&sel.hist[sel.pairs[e + l].pair() as usize]);
+            prefetch(&geo[sel.pairs[(e + l + 16).min(last)].partner as usize]);
+            prefetch(&kin[j]);
+            prefetch(&sel.hist[sel.pairs[e + l].pair() as usize]);
         }
         // SAFETY: the transposes only move lanes.
         let ([xi, yi, zi, ri], [xj, yj, zj, rj]) =
@@ -304,8 +304,8 @@ fn select_near_fields(sel: NearSelection, from: usize, mut n_touch: usize) -> us
     let last = pairs.len().saturating_sub(1);
     for e in from..pairs.len() {
         let (k, j) = (sel.own[e], pairs[e].partner as usize);
-        super::pipeline::prefetch(&sel.kin[j]);
-        super::pipeline::prefetch(&geo[pairs[(e + 16).min(last)].partner as usize]);
+        prefetch(&sel.kin[j]);
+        prefetch(&geo[pairs[(e + 16).min(last)].partner as usize]);
         let (gi, gj) = (geo[sel.s0 + k as usize].get(), geo[j].get());
         let rs = gi.r + gj.r;
         let touch = (gj.x - gi.x).norm_squared() < rs * rs;
@@ -347,11 +347,11 @@ unsafe fn select_near_avx512(sel: NearSelection) -> usize {
             // Ask for the centre of the partner two batches on, as the one-by-one test
             // does (its load, waited on, took most of this loop's time; asking made the
             // spheres-20k step 1-2 % faster, in one process, switched every 50 steps).
-            super::pipeline::prefetch(&geo[sel.pairs[(e + l + 16).min(last)].partner as usize]);
-            super::pipeline::prefetch(&kin[j]);
+            prefetch(&geo[sel.pairs[(e + l + 16).min(last)].partner as usize]);
+            prefetch(&kin[j]);
             // And its spring, which the fill reads (its load, waited on, took a
             // third of the fill).
-            super::pipeline::prefetch(&sel.hist[sel.pairs[e + l].pair() as usize]);
+            prefetch(&sel.hist[sel.pairs[e + l].pair() as usize]);
         }
         let [xi, yi, zi, ri] = transpose_8x4(gi);
         let [xj, yj, zj, rj] = transpose_8x4(gj);
@@ -816,6 +816,44 @@ fn transpose_8x4(r: [std::arch::x86_64::__m256d; 8]) -> [std::arch::x86_64::__m5
     ]
 }
 
+/// Asks the cache for the line holding `x` (a hint: no effect on results).
+#[inline(always)]
+pub(crate) fn prefetch<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        // SAFETY: SSE is part of every x86_64 target, and a prefetch never faults, whatever
+        // the address.
+        unsafe { _mm_prefetch::<_MM_HINT_T0>((x as *const T).cast()) };
+    }
+}
+
+/// Whether a test should run the code compiled for the vector unit `feature` (as
+/// `is_x86_feature_detected!` names it: "avx2", "avx512f"). On a CPU that has it, yes. On one
+/// that lacks it the test fails, so that a vector path cannot go untested unnoticed, unless
+/// the environment variable `GRANLAB_CPU_LACKS` names the feature (a comma-separated list:
+/// CI saying that its CPU lacks it), when the test skips that path.
+#[cfg(all(test, target_arch = "x86_64"))]
+pub(crate) fn unit_under_test(feature: &str) -> bool {
+    let has = match feature {
+        "avx2" => std::arch::is_x86_feature_detected!("avx2"),
+        "avx512f" => std::arch::is_x86_feature_detected!("avx512f"),
+        _ => panic!("unit_under_test: unknown vector unit {feature:?}"),
+    };
+    if has {
+        return true;
+    }
+    let excused =
+        std::env::var("GRANLAB_CPU_LACKS").is_ok_and(|v| v.split(',').any(|f| f.trim() == feature));
+    assert!(
+        excused,
+        "this CPU lacks {feature}, so the code compiled for it goes untested; \
+         set GRANLAB_CPU_LACKS={feature} where that is expected"
+    );
+    eprintln!("this CPU lacks {feature} (GRANLAB_CPU_LACKS): its path is not tested");
+    false
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -920,7 +958,7 @@ mod tests {
             assert_eq!(bits(&fast), bits(&slow), "batch {batch}");
             // The AVX2 fill also where the CPU has AVX-512 (which `fill_evaluate` takes).
             #[cfg(target_arch = "x86_64")]
-            if std::arch::is_x86_feature_detected!("avx2") {
+            if super::unit_under_test("avx2") {
                 let mut four = PairBatch::default();
                 // SAFETY: the CPU has AVX2, and the indices are in range.
                 unsafe { fill_avx2(&mut four, &lanes, geo, kin, &hist, &mats) };
@@ -1027,7 +1065,7 @@ mod tests {
             assert!(h_fast == h_slow, "{len} pairs: springs");
             // The AVX2 test also where the CPU has AVX-512 (which `select_near` takes).
             #[cfg(target_arch = "x86_64")]
-            if std::arch::is_x86_feature_detected!("avx2") {
+            if super::unit_under_test("avx2") {
                 let (mut p4, mut f4, mut h4) = (pairs.clone(), flags.clone(), hist.clone());
                 let mut t4 = vec![Touch::default(); len];
                 // SAFETY: the CPU has AVX2; `own` and `t4` are as long as the pairs.

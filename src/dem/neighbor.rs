@@ -26,9 +26,9 @@ use rayon::prelude::*;
 
 use crate::math::{Real, Vector};
 
+use super::bodies::SphereSet;
 use super::lanes::Near;
 use super::wall::WallSet;
-use super::world::SphereSet;
 
 /// Spheres per parallel chunk in sphere loops (fixed, so that reductions do not depend on
 /// the number of threads).

@@ -3,19 +3,14 @@
 //! A [`Shape`] is a named, rigid list of spheres: the Z family (U, Z90, Z), the rod, the
 //! plain sphere, or a user list checked by [`Shape::custom`]. The mass properties of a shape
 //! (volume, mass, centre of mass and principal inertia of the *union* of its spheres) and the
-//! [`BodyTemplate`] the engine instantiates are computed in [`super::mass`]; they are
-//! re-exported here, so that paths such as `dem::shape::BodyTemplate` keep working.
+//! [`BodyTemplate`](super::mass::BodyTemplate) the engine instantiates are computed in
+//! [`super::mass`], which builds on this module (not the other way round).
 //!
 //! A pair whose centres are closer than `(r₁ + r₂)(1 + 1e-9)` touches, and joins the clump
 //! for [`Shape::custom`].
 
 use crate::math::{Real, Vector};
 use std::f64::consts::PI;
-
-pub use super::mass::{
-    mass_properties, quadrature_mass_properties, BodyTemplate, MassMethod, MassProperties,
-    DEFAULT_CELLS_PER_RADIUS, MAX_QUADRATURE_LINES, QUADRATURE_ERROR_COEFFICIENT,
-};
 
 /// Relative tolerance on `r₁ + r₂` for "touching" (and, below it, "overlapping").
 pub(crate) const TOUCH_TOLERANCE: Real = 1e-9;

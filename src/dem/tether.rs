@@ -13,7 +13,7 @@
 
 use crate::math::{Real, Vector};
 
-use super::world::BodyId;
+use super::bodies::BodyId;
 
 /// A wire from an anchor to a point fixed on a body.
 #[derive(Clone, Debug, PartialEq)]

@@ -9,7 +9,8 @@
 //! a rigid motion of the scene or a reordering of the bodies; the cell grid misses no pair.
 
 use super::*;
-use crate::dem::shape::{mass_properties, BodyTemplate, Shape};
+use crate::dem::mass::{mass_properties, BodyTemplate};
+use crate::dem::shape::Shape;
 use crate::math::{rotation_about, Quaternion, Rotation};
 use std::f64::consts::PI;
 
