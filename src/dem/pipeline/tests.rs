@@ -275,98 +275,142 @@ fn plain_spheres_in_lanes_step_to_the_same_bits() {
     assert_eq!(raised(0), raised(4));
 }
 
-/// The cut of the in-order pass gives each thread the chunks that its start and the
-/// running means of their times say end with the others'.
-#[test]
-fn cuts_end_together_by_the_means() {
-    let ranges = |times: &PassTimes, n, parts| -> Vec<(usize, usize)> {
-        times
-            .cut(n, parts)
-            .iter()
-            .map(|r| ChunkRange::unpack(r.load(Ordering::Relaxed)))
-            .collect()
-    };
-    // Without means (or with means for other chunks or threads): the equal cut.
-    let mut times = PassTimes::default();
-    assert_eq!(ranges(&times, 5, 2), [(0, 2), (2, 5)]);
-    times.chunk = vec![1.0; 4];
-    times.lag = vec![0.0; 2];
-    assert_eq!(ranges(&times, 5, 2), [(0, 2), (2, 5)]);
-    // A heavy chunk below: 2 + 1 against 1 + 1 + 1.
-    times.chunk = vec![2.0, 1.0, 1.0, 1.0, 1.0];
-    assert_eq!(ranges(&times, 5, 2), [(0, 2), (2, 5)]);
-    times.chunk = vec![3.0, 1.0, 1.0, 1.0, 1.0, 1.0];
-    assert_eq!(ranges(&times, 6, 2), [(0, 2), (2, 6)]);
-    // A thread starting late gets less: 2 late + 2 against 4.
-    times.chunk = vec![1.0; 6];
-    times.lag = vec![0.0, 2.0];
-    assert_eq!(ranges(&times, 6, 2), [(0, 4), (4, 6)]);
-    // Three threads, the middle one late by its whole share: it gets nothing.
-    times.chunk = vec![1.0; 6];
-    times.lag = vec![0.0, 3.0, 0.0];
-    assert_eq!(ranges(&times, 6, 3), [(0, 3), (3, 3), (3, 6)]);
-    // The means follow the passes: the first sets them, later ones move them a quarter.
-    let mut times = PassTimes::default();
-    let pass = |times: Vec<(usize, f64)>, lag| InOrderDone {
+/// The ranges of a cut, as `(front, back)`.
+fn cut_ranges(times: &PassTimes, n: usize, parts: usize) -> Vec<(usize, usize)> {
+    times
+        .cut(n, parts)
+        .iter()
+        .map(|r| ChunkRange::unpack(r.load(Ordering::Relaxed)))
+        .collect()
+}
+
+/// A pass's report for [`PassTimes::learn`]: what each chunk took, how late the thread
+/// started and when it ended.
+fn pass_done(times: Vec<(usize, f64)>, lag: f64, end: f64) -> InOrderDone {
+    InOrderDone {
         flags: Vec::new(),
         held: Vec::new(),
         times,
         lag,
-        end: 0.0,
-    };
-    times.learn(
-        3,
-        &[
-            pass(vec![(0, 2.0), (1, 2.0)], 0.0),
-            pass(vec![(2, 4.0), (2, 4.0)], 1.0),
-        ],
-    );
-    assert_eq!(
-        (times.chunk.clone(), times.lag.clone()),
-        (vec![2.0, 2.0, 8.0], vec![0.0, 1.0])
-    );
-    // A chunk's time counts for at most four times its mean (10 as 8), a late start
-    // for at most a mean chunk's time (6 as 4).
-    times.learn(
-        3,
-        &[
-            pass(vec![(0, 10.0)], 6.0),
-            pass(vec![(1, 2.0), (2, 0.0)], 1.0),
-        ],
-    );
-    assert_eq!(
-        (times.chunk.clone(), times.lag.clone()),
-        (vec![3.5, 2.0, 6.0], vec![1.0, 1.0])
-    );
-    times.learn(2, &[pass(vec![(0, 5.0)], 4.0), pass(vec![(1, 2.0)], 1.0)]);
-    assert_eq!((times.chunk, times.lag), (vec![5.0, 2.0], vec![3.5, 1.0]));
-    // A thread that ended after the others has its share cut, by a quarter of how
-    // late it was per pass (a mean chunk's time at most: 2 as 1), up to four mean
-    // chunks.
-    let mut times = PassTimes::default();
-    let ended = |times: Vec<(usize, f64)>, end| InOrderDone {
         end,
-        ..pass(times, 0.0)
-    };
-    let late_low = |times: &mut PassTimes, late: f64| {
-        let low = ended(vec![(0, 1.0), (1, 1.0), (2, 1.0)], 3.0 + late);
-        times.learn(6, &[low, ended(vec![(3, 1.0), (4, 1.0), (5, 1.0)], 3.0)]);
-    };
-    late_low(&mut times, 4.0);
-    assert_eq!(times.bias, [0.25, -0.25]);
-    assert_eq!(ranges(&times, 6, 2), [(0, 3), (3, 6)]);
-    for _ in 0..3 {
-        late_low(&mut times, 4.0);
     }
-    assert_eq!(times.bias, [1.0, -1.0]);
-    assert_eq!(ranges(&times, 6, 2), [(0, 2), (2, 6)]);
-    for _ in 0..40 {
-        late_low(&mut times, 4.0);
+}
+
+/// The cut of the in-order pass, as properties over random chunk times and starts: its
+/// ranges follow each other and cover every chunk; each thread's expected end (its start
+/// plus its chunks' times) is within one chunk's time of the others'; a thread that
+/// starts later never gets more chunks; without means it is the equal cut.
+#[test]
+fn cuts_cover_the_chunks_and_end_together() {
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
+    for round in 0..400 {
+        let n = rng.random_range(20..300);
+        let parts = rng.random_range(2..6);
+        let mut times = PassTimes {
+            chunk: (0..n).map(|_| rng.random_range(0.1..3.0)).collect(),
+            lag: (0..parts).map(|_| rng.random_range(0.0..2.0)).collect(),
+            bias: vec![0.0; parts],
+        };
+        let cut = cut_ranges(&times, n, parts);
+        assert_eq!(cut[0].0, 0, "round {round}");
+        assert_eq!(cut[parts - 1].1, n, "round {round}");
+        for w in cut.windows(2) {
+            assert!(
+                w[0].0 <= w[0].1 && w[0].1 == w[1].0,
+                "round {round}: {cut:?}"
+            );
+        }
+        let longest = times.chunk.iter().cloned().fold(0.0, f64::max);
+        let ends: Vec<f64> = cut
+            .iter()
+            .zip(&times.lag)
+            .map(|(&(f, b), lag)| lag + times.chunk[f..b].iter().sum::<f64>())
+            .collect();
+        let (lo, hi) = ends
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(lo, hi), &e| (lo.min(e), hi.max(e)));
+        assert!(hi - lo <= 2.0 * longest, "round {round}: ends {ends:?}");
+        // One thread starting later: it gets no more chunks than before.
+        let t = rng.random_range(0..parts);
+        times.lag[t] += rng.random_range(0.0..5.0);
+        let later = cut_ranges(&times, n, parts);
+        let len = |r: (usize, usize)| r.1 - r.0;
+        assert!(
+            len(later[t]) <= len(cut[t]),
+            "round {round}: {cut:?} -> {later:?}"
+        );
     }
-    assert_eq!(times.bias, [4.0, -4.0]);
-    // Ending together keeps the cut where it is.
-    late_low(&mut times, 0.0);
-    assert_eq!(times.bias, [4.0, -4.0]);
+    // No means yet, or means for another number of chunks or threads: the equal cut.
+    let equal = |n, parts| {
+        ChunkRange::cut(n, parts)
+            .iter()
+            .map(|r| ChunkRange::unpack(r.load(Ordering::Relaxed)))
+            .collect::<Vec<_>>()
+    };
+    let mut times = PassTimes::default();
+    assert_eq!(cut_ranges(&times, 5, 2), equal(5, 2));
+    times.chunk = vec![1.0; 4];
+    times.lag = vec![0.0; 2];
+    assert_eq!(cut_ranges(&times, 5, 2), equal(5, 2));
+}
+
+/// What the cut learns from the passes, as properties: the means follow the passes (a
+/// steady pass time is learnt as it is); a thread that keeps ending after the others has
+/// its share cut, more as it stays late, but never to nothing on a pass of many chunks,
+/// and back when they end together; one pass the host made long moves the cut by no
+/// more than a few chunks.
+#[test]
+fn cuts_learn_from_the_passes() {
+    let n = 64;
+    let even = |took: f64| {
+        [
+            pass_done((0..n / 2).map(|c| (c, took)).collect(), 0.0, 1.0),
+            pass_done((n / 2..n).map(|c| (c, took)).collect(), 0.0, 1.0),
+        ]
+    };
+    let mut times = PassTimes::default();
+    for _ in 0..30 {
+        times.learn(n, &even(1.0));
+    }
+    assert!(times.chunk.iter().all(|&c| (c - 1.0).abs() < 1e-12));
+    assert_eq!(cut_ranges(&times, n, 2), [(0, 32), (32, 64)]);
+    // The lower thread ends later than the upper, pass after pass: its range shrinks,
+    // monotonically, and stays a good part of the pass.
+    let late = |late: f64| {
+        [
+            pass_done((0..n / 2).map(|c| (c, 1.0)).collect(), 0.0, 1.0 + late),
+            pass_done((n / 2..n).map(|c| (c, 1.0)).collect(), 0.0, 1.0),
+        ]
+    };
+    let mut last = 32;
+    for pass in 0..200 {
+        times.learn(n, &late(10.0));
+        let low = cut_ranges(&times, n, 2)[0].1;
+        assert!(low <= last, "pass {pass}: {last} -> {low}");
+        assert!(
+            low >= n / 4,
+            "pass {pass}: the late thread left {low} of {n}"
+        );
+        last = low;
+    }
+    assert!(last < 32, "the late thread's share was never cut");
+    // Ending together again keeps the cut; ending early gives the share back.
+    times.learn(n, &late(0.0));
+    assert_eq!(cut_ranges(&times, n, 2)[0].1, last);
+    for _ in 0..200 {
+        times.learn(n, &late(-10.0));
+    }
+    assert!(cut_ranges(&times, n, 2)[0].1 > last);
+    // One pass in which the host held a chunk up a thousand times its time.
+    let mut times = PassTimes::default();
+    for _ in 0..30 {
+        times.learn(n, &even(1.0));
+    }
+    let mut held = even(1.0);
+    held[0].times[3].1 = 1000.0;
+    times.learn(n, &held);
+    let cut = cut_ranges(&times, n, 2);
+    assert!(cut[0].1.abs_diff(32) <= 3, "{cut:?}");
 }
 
 /// Parts that take the fronts of their ranges and, done, the upper halves of the
