@@ -27,6 +27,7 @@ pub mod analysis;
 pub mod campaign;
 pub mod cli;
 pub mod dem;
+pub mod input;
 pub mod lab;
 pub mod math;
 pub mod procedure;

@@ -3,14 +3,14 @@
 
 use std::path::Path;
 
-use crate::scene::source::SceneError;
+use crate::input::InputError;
 
 /// A campaign that could not be run.
 #[derive(Debug, thiserror::Error)]
 pub enum CampaignError {
     /// The campaign file is wrong: file, line, key, value and what is allowed.
     #[error("{0}")]
-    File(#[from] SceneError),
+    File(#[from] InputError),
     /// A flag is wrong.
     #[error("{0}")]
     Flag(String),

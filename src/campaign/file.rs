@@ -30,13 +30,13 @@
 //!
 //! Values are the `--set` values of `granlab run` written as TOML: numbers, strings and
 //! booleans. Every error names the file, line and column, the key path and what is
-//! allowed ([`crate::scene::source`] locates them, as it does for scene files).
+//! allowed ([`crate::input`] locates them, as it does for scene files).
 
 use std::collections::BTreeMap;
 
 use serde::Deserialize;
 
-use crate::scene::source::{parse_toml, SceneError, Source};
+use crate::input::{parse_toml, InputError, Source};
 
 /// A campaign file as written (before expansion: see [`super::plan`]).
 #[derive(Clone, Debug, Deserialize)]
@@ -127,7 +127,7 @@ pub struct Parsed {
 }
 
 /// Parses a campaign file's text (`name` as the user named the file, for messages).
-pub fn parse(name: &str, text: &str) -> Result<Parsed, SceneError> {
+pub fn parse(name: &str, text: &str) -> Result<Parsed, InputError> {
     let (file, source) = parse_toml::<CampaignFile>(name, text)?;
     Ok(Parsed { file, source })
 }

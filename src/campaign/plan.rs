@@ -15,8 +15,8 @@ use serde::{Deserialize, Serialize};
 
 use super::file::{self, grid_values, value_text, Parsed};
 use super::layout::{fnv1a, FNV_OFFSET};
+use crate::input::InputError;
 use crate::procedure::{self, params, Procedure};
-use crate::scene::source::SceneError;
 
 /// The most runs one campaign may expand into.
 pub const MAX_RUNS: usize = 100_000;
@@ -195,7 +195,7 @@ fn check(l: &Loaded, key: &str, text: &str) -> Result<String, String> {
 }
 
 /// Expands a parsed campaign file (`path` as the user named it) with the resource flags.
-pub fn expand(parsed: &Parsed, path: &Path, flags: &ResourceFlags) -> Result<Plan, SceneError> {
+pub fn expand(parsed: &Parsed, path: &Path, flags: &ResourceFlags) -> Result<Plan, InputError> {
     let f = &parsed.file;
     let src = &parsed.source;
     let err = |at: &str, msg: String| src.error(at, msg);
@@ -373,10 +373,10 @@ pub fn run_id(prefix: &str, procedure: &str, sets: &[String]) -> String {
     format!("{prefix}-{:08x}", h >> 32)
 }
 
-fn resources(parsed: &Parsed, flags: &ResourceFlags) -> Result<RunResources, SceneError> {
+fn resources(parsed: &Parsed, flags: &ResourceFlags) -> Result<RunResources, InputError> {
     let r = &parsed.file.resources;
     let src = &parsed.source;
-    let count = |key: &str, v: Option<u64>| -> Result<Option<usize>, SceneError> {
+    let count = |key: &str, v: Option<u64>| -> Result<Option<usize>, InputError> {
         match v {
             Some(n) if (1..=1024).contains(&n) => Ok(Some(n as usize)),
             Some(_) => Err(src.error(&format!("resources.{key}"), "an integer from 1 to 1024")),
@@ -388,7 +388,7 @@ fn resources(parsed: &Parsed, flags: &ResourceFlags) -> Result<RunResources, Sce
     let threads = threads.or(cpus).unwrap_or(1);
     let cpus = cpus.unwrap_or(threads);
     let memory_mib = match (&flags.memory, &r.memory) {
-        (Some(m), _) => Some(file::memory_mib(m).map_err(|e| SceneError {
+        (Some(m), _) => Some(file::memory_mib(m).map_err(|e| InputError {
             file: "--memory".into(),
             location: None,
             path: String::new(),
@@ -399,7 +399,7 @@ fn resources(parsed: &Parsed, flags: &ResourceFlags) -> Result<RunResources, Sce
         (None, None) => None,
     };
     let time_min = match (&flags.time, &r.time) {
-        (Some(t), _) => Some(file::time_minutes(t).map_err(|e| SceneError {
+        (Some(t), _) => Some(file::time_minutes(t).map_err(|e| InputError {
             file: "--time".into(),
             location: None,
             path: String::new(),
@@ -422,7 +422,7 @@ fn reports(
     parsed: &Parsed,
     runs: &[RunSpec],
     studies: &[String],
-) -> Result<Vec<ReportPlan>, SceneError> {
+) -> Result<Vec<ReportPlan>, InputError> {
     let src = &parsed.source;
     let mut out: Vec<ReportPlan> = Vec::new();
     for (k, r) in parsed.file.report.iter().enumerate() {

@@ -25,8 +25,9 @@ use crate::math::{rotation_about, Real, Rotation, Vector};
 use crate::units::Dimension;
 
 use super::file::{
-    MotionEntry, MotionKind, OrientationEntry, ParsedScene, ParticleSelection, PourEntry, Quantity,
-    SceneError, ShapeEntry, ShapeKind, Source, VectorQuantity, WallEntry, WallKind, WallSelection,
+    InputError, MotionEntry, MotionKind, OrientationEntry, ParsedScene, ParticleSelection,
+    PourEntry, Quantity, ShapeEntry, ShapeKind, Source, VectorQuantity, WallEntry, WallKind,
+    WallSelection,
 };
 pub use super::plan::{
     OutputPlan, ParticlePlan, PourStage, Sampling, Scene, SettleStage, WallAction, WallEvent,
@@ -41,7 +42,7 @@ pub struct BuildOptions {
 }
 
 /// Builds the runnable scene.
-pub fn build(parsed: &ParsedScene, options: &BuildOptions) -> Result<Scene, SceneError> {
+pub fn build(parsed: &ParsedScene, options: &BuildOptions) -> Result<Scene, InputError> {
     let src = &parsed.source;
     let f = &parsed.file;
     let sim = &f.simulation;
@@ -293,16 +294,16 @@ impl<'a> At<'a> {
         }
     }
 
-    fn err(&self, key: &str, message: impl Into<String>) -> SceneError {
+    fn err(&self, key: &str, message: impl Into<String>) -> InputError {
         self.src.error(&self.key(key), message)
     }
 
     /// A dimensionless number checked against `allowed`.
-    fn number(&self, key: &str, x: Real, allowed: Allowed) -> Result<Real, SceneError> {
+    fn number(&self, key: &str, x: Real, allowed: Allowed) -> Result<Real, InputError> {
         self.check(key, x, allowed, "")
     }
 
-    fn check(&self, key: &str, x: Real, allowed: Allowed, unit: &str) -> Result<Real, SceneError> {
+    fn check(&self, key: &str, x: Real, allowed: Allowed, unit: &str) -> Result<Real, InputError> {
         let range = match allowed {
             Allowed::Positive if x.is_nan() || x <= 0.0 => "(0, inf)",
             Allowed::NonNegative if x.is_nan() || x < 0.0 => "[0, inf)",
@@ -323,7 +324,7 @@ impl<'a> At<'a> {
         q: &Quantity,
         dim: Dimension,
         allowed: Allowed,
-    ) -> Result<Real, SceneError> {
+    ) -> Result<Real, InputError> {
         let x = q.to_si(dim).map_err(|e| self.err(key, e.to_string()))?;
         self.check(key, x, allowed, dim.si_unit())
     }
@@ -335,12 +336,12 @@ impl<'a> At<'a> {
         dim: Dimension,
         allowed: Allowed,
         default: Real,
-    ) -> Result<Real, SceneError> {
+    ) -> Result<Real, InputError> {
         q.as_ref()
             .map_or(Ok(default), |q| self.q(key, q, dim, allowed))
     }
 
-    fn v(&self, key: &str, v: &VectorQuantity, dim: Dimension) -> Result<Vector, SceneError> {
+    fn v(&self, key: &str, v: &VectorQuantity, dim: Dimension) -> Result<Vector, InputError> {
         v.to_si(dim).map_err(|e| self.err(key, e.to_string()))
     }
 
@@ -350,13 +351,13 @@ impl<'a> At<'a> {
         key: &str,
         v: &Option<VectorQuantity>,
         dim: Dimension,
-    ) -> Result<Vector, SceneError> {
+    ) -> Result<Vector, InputError> {
         v.as_ref()
             .map_or(Ok(Vector::zeros()), |v| self.v(key, v, dim))
     }
 
     /// A required direction (presence checked by [`At::keys`]), normalised.
-    fn dir(&self, key: &str, v: &Option<[Real; 3]>) -> Result<Vector, SceneError> {
+    fn dir(&self, key: &str, v: &Option<[Real; 3]>) -> Result<Vector, InputError> {
         let v = v.expect("presence checked");
         let d = Vector::new(v[0], v[1], v[2]);
         let n = d.norm();
@@ -366,7 +367,7 @@ impl<'a> At<'a> {
         Ok(d / n)
     }
 
-    fn at_least_one<T: Into<u64> + Copy>(&self, key: &str, n: T) -> Result<T, SceneError> {
+    fn at_least_one<T: Into<u64> + Copy>(&self, key: &str, n: T) -> Result<T, InputError> {
         if n.into() == 0 {
             return Err(self.err(key, "outside the allowed range [1, inf)"));
         }
@@ -374,7 +375,7 @@ impl<'a> At<'a> {
     }
 
     /// Checks the entry's `name`: allowed characters (names become CSV columns), unique.
-    fn name(&self, name: &str, seen: &mut BTreeMap<String, String>) -> Result<(), SceneError> {
+    fn name(&self, name: &str, seen: &mut BTreeMap<String, String>) -> Result<(), InputError> {
         let ok = |c: char| c.is_ascii_alphanumeric() || c == '_' || c == '-';
         if name.is_empty() || !name.chars().all(ok) {
             return Err(self.err("name", "names may use only letters, digits, '_' and '-'"));
@@ -393,7 +394,7 @@ impl<'a> At<'a> {
         set: &[(&str, bool)],
         takes: &[&str],
         needs: &[&str],
-    ) -> Result<(), SceneError> {
+    ) -> Result<(), InputError> {
         if let Some((key, _)) = set.iter().find(|(k, s)| *s && !takes.contains(k)) {
             let message = format!("not used by {what}; {what} takes: {}", takes.join(", "));
             return Err(self.err(key, message));
@@ -414,7 +415,7 @@ impl<'a> At<'a> {
         kind: &str,
         name: &str,
         table: &BTreeMap<String, T>,
-    ) -> Result<T, SceneError> {
+    ) -> Result<T, InputError> {
         table.get(name).copied().ok_or_else(|| {
             let names: Vec<&str> = table.keys().map(String::as_str).collect();
             let defined = if names.is_empty() {
@@ -427,7 +428,7 @@ impl<'a> At<'a> {
     }
 }
 
-fn shape(at: &At, s: &ShapeEntry) -> Result<(Shape, Option<Real>), SceneError> {
+fn shape(at: &At, s: &ShapeEntry) -> Result<(Shape, Option<Real>), InputError> {
     let what = format!("a \"{}\" shape", s.kind.name());
     let set = [
         ("d", s.d.is_some()),
@@ -472,7 +473,7 @@ fn shape(at: &At, s: &ShapeEntry) -> Result<(Shape, Option<Real>), SceneError> {
     Ok((shape, mass))
 }
 
-fn wall_shape(at: &At, w: &WallEntry) -> Result<(WallShape, Vector), SceneError> {
+fn wall_shape(at: &At, w: &WallEntry) -> Result<(WallShape, Vector), InputError> {
     let what = format!("a {} wall", w.kind.name());
     let set = [
         ("normal", w.normal.is_some()),
@@ -549,7 +550,7 @@ fn motion(
     m: &MotionEntry,
     wall: WallId,
     schedule: &mut Vec<WallEvent>,
-) -> Result<(), SceneError> {
+) -> Result<(), InputError> {
     let what = format!("a \"{}\" motion", m.kind.name());
     let set = [
         ("velocity", m.velocity.is_some()),
@@ -617,7 +618,7 @@ fn motion(
     Ok(())
 }
 
-fn orientation(at: &At, o: &OrientationEntry) -> Result<Rotation, SceneError> {
+fn orientation(at: &At, o: &OrientationEntry) -> Result<Rotation, InputError> {
     match (&o.axis, &o.angle, &o.quaternion) {
         (Some(_), Some(angle), None) => {
             let angle = at.q("angle", angle, Dimension::Angle, Allowed::Any)?;
@@ -645,7 +646,7 @@ fn pour(
     at: &At,
     p: &PourEntry,
     default_seed: u64,
-) -> Result<(CylinderRegion, PourParams, Option<SettleStage>), SceneError> {
+) -> Result<(CylinderRegion, PourParams, Option<SettleStage>), InputError> {
     at.at_least_one("count", p.count as u64)?;
     let r = at.child("region");
     let region = CylinderRegion {
@@ -714,7 +715,7 @@ fn output(
     parsed: &ParsedScene,
     walls: &BTreeMap<String, WallId>,
     bodies: usize,
-) -> Result<OutputPlan, SceneError> {
+) -> Result<OutputPlan, InputError> {
     let at = At::new(src, "output");
     let o = parsed.file.output.clone().unwrap_or_default();
     let sampling = match (o.every, &o.interval) {

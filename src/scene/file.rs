@@ -24,7 +24,7 @@
 //! Syntax errors come from the TOML parser with its line and column. Data errors from serde
 //! carry the byte span of the offending key or value; the key path is recovered by finding
 //! the innermost key or value of the parsed document whose span holds it (see
-//! [`super::source`]).
+//! [`crate::input`]).
 
 use std::fmt;
 
@@ -34,55 +34,8 @@ use serde::Deserialize;
 use crate::math::{Real, Vector};
 use crate::units::{self, Dimension, UnitError};
 
-use super::source::parse_toml;
-pub use super::source::{SceneError, Source};
-
-/// A quantity as written: a bare number (SI) or a string `"<number> <unit>"`.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Quantity {
-    /// A bare number, in SI.
-    Number(Real),
-    /// A string with a unit, e.g. `"1.3 mm"`.
-    Text(String),
-}
-
-impl Quantity {
-    /// The value in SI, read as a quantity of `dimension`.
-    pub fn to_si(&self, dimension: Dimension) -> Result<Real, UnitError> {
-        match self {
-            Quantity::Number(x) if x.is_finite() => Ok(*x),
-            Quantity::Number(x) => Err(UnitError::NonFinite {
-                text: x.to_string(),
-            }),
-            Quantity::Text(t) => units::parse(t, dimension),
-        }
-    }
-}
-
-impl<'de> Deserialize<'de> for Quantity {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        struct V;
-        impl Visitor<'_> for V {
-            type Value = Quantity;
-            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
-                f.write_str("a number (SI) or a string with a unit such as \"1.3 mm\"")
-            }
-            fn visit_f64<E: de::Error>(self, v: f64) -> Result<Quantity, E> {
-                Ok(Quantity::Number(v))
-            }
-            fn visit_i64<E: de::Error>(self, v: i64) -> Result<Quantity, E> {
-                Ok(Quantity::Number(v as Real))
-            }
-            fn visit_u64<E: de::Error>(self, v: u64) -> Result<Quantity, E> {
-                Ok(Quantity::Number(v as Real))
-            }
-            fn visit_str<E: de::Error>(self, v: &str) -> Result<Quantity, E> {
-                Ok(Quantity::Text(v.to_string()))
-            }
-        }
-        d.deserialize_any(V)
-    }
-}
+use crate::input::parse_toml;
+pub use crate::input::{InputError, Quantity, Source};
 
 /// A vector as written: `[x, y, z]` (each a number in SI or a string with a unit) or one
 /// string `"x y z <unit>"`.
@@ -620,7 +573,7 @@ pub struct ParsedScene {
 }
 
 /// Parses scene text; `name` is how errors name the file.
-pub fn parse(name: &str, text: &str) -> Result<ParsedScene, SceneError> {
+pub fn parse(name: &str, text: &str) -> Result<ParsedScene, InputError> {
     let (file, source) = parse_toml::<SceneFile>(name, text)?;
     Ok(ParsedScene { file, source })
 }
@@ -647,7 +600,7 @@ pub enum ReadError {
     },
     /// The file is not a valid scene.
     #[error(transparent)]
-    Scene(#[from] SceneError),
+    Scene(#[from] InputError),
 }
 
 #[cfg(test)]
@@ -659,7 +612,7 @@ mod tests {
 
     const FIXTURES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/scenes");
 
-    fn scene(text: &str) -> Result<ParsedScene, SceneError> {
+    fn scene(text: &str) -> Result<ParsedScene, InputError> {
         parse("t.toml", text)
     }
 

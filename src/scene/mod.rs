@@ -9,4 +9,3 @@ pub mod output;
 pub mod plan;
 pub mod run;
 pub mod snapshot;
-pub mod source;

@@ -55,14 +55,13 @@ use std::collections::BTreeMap;
 
 use serde::Deserialize;
 
+use crate::input::{parse_toml, InputError, Quantity, Source};
 use crate::math::Real;
 use crate::protocol::{HeaderPattern, HeaderTable};
-use crate::scene::file::Quantity;
-use crate::scene::source::{parse_toml, SceneError, Source};
 use crate::units::Dimension;
 
 /// An error in an instrument definition file: file, line, column, key path, value, and why.
-pub type DefinitionError = SceneError;
+pub type DefinitionError = InputError;
 
 /// What the code of a twin implements; a definition file must match it.
 #[derive(Clone, Copy, Debug)]
@@ -329,7 +328,7 @@ impl InstrumentDefinition {
         spec: &TwinSpec,
     ) -> Result<InstrumentDefinition, DefinitionError> {
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| SceneError {
+        let text = std::fs::read_to_string(path).map_err(|e| InputError {
             file: name.clone(),
             location: None,
             path: String::new(),

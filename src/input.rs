@@ -1,4 +1,6 @@
-//! Where a scene error is: the file, line, column, key path and value as written.
+//! Where an input file's error is (a scene, an instrument definition, a campaign): the
+//! file, line, column, key path and value as written; and a quantity as written
+//! ([`Quantity`]: a number in SI or a string with a unit).
 //!
 //! A [`Source`] keeps a scene file's text with a [`SpanIndex`] of the parsed document: the
 //! byte spans of every key and value, by key path (`wall[2].motion.frequency`, array
@@ -11,9 +13,15 @@
 use std::fmt;
 use std::ops::Range;
 
+use serde::de::{self, Deserializer, Visitor};
+use serde::Deserialize;
+
+use crate::math::Real;
+use crate::units::{self, Dimension, UnitError};
+
 /// A scene file that could not be used: where, which key, which value, and why.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-pub struct SceneError {
+pub struct InputError {
     /// The file as the user named it.
     pub file: String,
     /// Line and column (from 1), where known.
@@ -26,7 +34,7 @@ pub struct SceneError {
     pub message: String,
 }
 
-impl fmt::Display for SceneError {
+impl fmt::Display for InputError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "{}", self.file)?;
         if let Some((line, column)) = self.location {
@@ -173,7 +181,7 @@ impl Source {
     /// An error at `path` (e.g. `wall[2].motion.frequency`): located at the key, with the
     /// value as written; a path that is not in the file (a missing key) is located at the
     /// nearest enclosing table that is.
-    pub fn error(&self, path: &str, message: impl Into<String>) -> SceneError {
+    pub fn error(&self, path: &str, message: impl Into<String>) -> InputError {
         let mut probe = path.to_string();
         let mut found = None;
         loop {
@@ -195,7 +203,7 @@ impl Source {
         let at = value_span.clone().or(found.map(|(span, _)| span));
         let location = at.map(|span| line_column(&self.text, span.start));
         let value = value_span.and_then(|s| short_value(&self.text, &s));
-        SceneError {
+        InputError {
             file: self.name.clone(),
             location,
             path: path.to_string(),
@@ -212,7 +220,7 @@ impl Source {
 
 /// Turns a serde error (with its span) into a located error with a key path and a message
 /// in the scene file's words ("key", "value", "allowed").
-pub fn data_error(source: &Source, e: &toml::de::Error) -> SceneError {
+pub fn data_error(source: &Source, e: &toml::de::Error) -> InputError {
     let raw = e.message().trim();
     let span = e.span();
     let at = span
@@ -225,7 +233,7 @@ pub fn data_error(source: &Source, e: &toml::de::Error) -> SceneError {
         .as_ref()
         .filter(|s| !source.index.is_table(s))
         .and_then(|s| short_value(&source.text, s));
-    let mk = |path: String, value: Option<String>, message: String| SceneError {
+    let mk = |path: String, value: Option<String>, message: String| InputError {
         file: source.name.clone(),
         location,
         path,
@@ -354,13 +362,13 @@ fn short_value(text: &str, span: &Range<usize>) -> Option<String> {
 pub fn parse_toml<T: serde::de::DeserializeOwned>(
     name: &str,
     text: &str,
-) -> Result<(T, Source), SceneError> {
+) -> Result<(T, Source), InputError> {
     let doc = match toml::de::DeTable::parse(text) {
         Ok(doc) => doc,
         Err(e) => {
             let location = e.span().map(|s| line_column(text, s.start));
             let message = e.message().trim().replace('\n', "; ");
-            return Err(SceneError {
+            return Err(InputError {
                 file: name.to_string(),
                 location,
                 path: String::new(),
@@ -373,6 +381,53 @@ pub fn parse_toml<T: serde::de::DeserializeOwned>(
     match toml::from_str::<T>(text) {
         Ok(file) => Ok((file, source)),
         Err(e) => Err(data_error(&source, &e)),
+    }
+}
+
+/// A quantity as written: a bare number (SI) or a string `"<number> <unit>"`.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Quantity {
+    /// A bare number, in SI.
+    Number(Real),
+    /// A string with a unit, e.g. `"1.3 mm"`.
+    Text(String),
+}
+
+impl Quantity {
+    /// The value in SI, read as a quantity of `dimension`.
+    pub fn to_si(&self, dimension: Dimension) -> Result<Real, UnitError> {
+        match self {
+            Quantity::Number(x) if x.is_finite() => Ok(*x),
+            Quantity::Number(x) => Err(UnitError::NonFinite {
+                text: x.to_string(),
+            }),
+            Quantity::Text(t) => units::parse(t, dimension),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Quantity {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl Visitor<'_> for V {
+            type Value = Quantity;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a number (SI) or a string with a unit such as \"1.3 mm\"")
+            }
+            fn visit_f64<E: de::Error>(self, v: f64) -> Result<Quantity, E> {
+                Ok(Quantity::Number(v))
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<Quantity, E> {
+                Ok(Quantity::Number(v as Real))
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<Quantity, E> {
+                Ok(Quantity::Number(v as Real))
+            }
+            fn visit_str<E: de::Error>(self, v: &str) -> Result<Quantity, E> {
+                Ok(Quantity::Text(v.to_string()))
+            }
+        }
+        d.deserialize_any(V)
     }
 }
 
