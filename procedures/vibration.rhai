@@ -26,7 +26,7 @@ fn params() {
         mould_speed: #{ value: 50.0, min: 0.01, max: 100.0, doc: "speed of the mould halves when opening [mm/s]" },
         sag_max: #{ value: 0.2, min: 0.01, max: 1.0, doc: "a column stands if, after un-moulding, the platen finds it again within this fraction of its height" },
         stand: #{ value: 0.05, min: 0.0, max: 10.0, doc: "time the column stands free before shaking [s]" },
-        clamp: #{ value: 0.0, min: 0.0, max: 1000.0, doc: "load the end caps clamp the column with before it is shaken [N, the lab's; scaled with gravity in the test] (0: as the re-seat left it, the touch load's order: the model's column keeps almost none of its pre-strain's load once free; docs/specimen.md)" },
+        clamp: #{ value: 0.0, min: 0.0, max: 1000.0, doc: "load the end caps clamp the column with before it is shaken [N, the lab's; scaled with gravity in the test] (0: as the re-seat left it: the model's column keeps a few mN of a 3 % pre-strain's load once free, about 0.4 N of a 6 % one; 0.15 N at 3 % failed at the same Gamma as 0: docs/specimen.md, Vibration)" },
         frequency: #{ value: 20.0, min: 5.0, max: 2000.0, doc: "shaking frequency [Hz]" },
         start: #{ value: 0.5, min: 0.001, max: 100.0, doc: "first level Gamma [g]" },
         step: #{ value: 0.1, min: 0.0, max: 10.0, doc: "level step dGamma [g]" },

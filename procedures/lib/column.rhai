@@ -416,9 +416,9 @@ fn reseat(p, travel_mm) {
 /// and vibration) with PARAMS.clamp [N, the lab's] times the test's gravity (`column`'s
 /// `gravity`, from `lighten`: the clamp bears on the column in the lab's proportion to its
 /// weight). The caps hold a column "at its pre-strain" in the lab; the model's column,
-/// soft while built, keeps almost none of its pre-strain's load once the mould is off (a
-/// few mN, the touch load's order), and lying on the supports with nothing pressing its
-/// flat layers together it slumps onto the floor within 0.1 s (docs/specimen.md). The
+/// soft while built, keeps a few mN of a 3 % pre-strain's load once the mould is off (and
+/// lying on the supports it slumps within 0.1 s, clamped to 1 N or not), about 0.4 N of
+/// a 6 % one (and it lies there as a beam; docs/specimen.md, Bending). The
 /// platen comes down at PARAMS.speed until the load is reached, at most PARAMS.sag_max of
 /// the column's height. Returns how far it pressed [mm].
 fn clamp(p, column) {

@@ -3,7 +3,7 @@
 //!
 //! - [`turn_onto_supports`]: the column, held at its pre-strain between its end caps, is
 //!   turned 90 degrees about y so that it lies along x on the 3-point bending supports.
-//!   The caps become the walls `cap-x` and `cap+x` (fixed planes at the column's ends,
+//!   The caps become the walls `cap-x` and `cap+x` (fixed plates at the column's ends,
 //!   pinned as the platens are: the SPEC's tacks, so the pre-strain is held and the end
 //!   faces cannot slide while the column bends), the supports become active, and the
 //!   column is laid on them: lowered, and tilted a little about y, until it is a small gap
@@ -186,10 +186,13 @@ pub fn turn_onto_supports(world: &mut World, reach: Real) -> Result<Turned, Stri
     // the turned spheres leave the other walls they touched, whose springs end.
     let nw = world.contacts.wall_history_walls;
     if nw > 0 {
-        let s = &world.spheres;
+        let bodies = &world.spheres.body;
         let h = &mut world.contacts.wall_history;
-        for k in (0..s.len()).filter(|&k| held[s.body[k] as usize]) {
-            let slots = &mut h[k * nw..(k + 1) * nw];
+        for (slots, _) in h
+            .chunks_mut(nw)
+            .zip(bodies)
+            .filter(|(_, &b)| held[b as usize])
+        {
             let ends = [floor, platen].map(|w| slots.get(w).copied());
             slots.fill(Vector::zeros());
             for (cap, end) in caps.iter().zip(ends) {
