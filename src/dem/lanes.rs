@@ -55,12 +55,6 @@ impl<T: Copy> Record<T> {
         unsafe { &*self.0.get() }
     }
 
-    /// Where the record is, to write through (with [`Record::put`]'s contract).
-    #[inline(always)]
-    pub fn as_ptr(&self) -> *mut T {
-        self.0.get()
-    }
-
     /// Writes `value` over the record.
     ///
     /// # Safety

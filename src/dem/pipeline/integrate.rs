@@ -370,59 +370,6 @@ pub(super) fn raise(
     }
 }
 
-/// [`finish_group`]'s second half kick, then [`kick_drift_body`], of body `k` of `m`, a plain
-/// sphere (one sphere, isotropic: no orientation), whose sums are `f` and `t`, sphere `g`:
-/// the same operations in the same order, on values held in registers and stored once
-/// (stores read back at once, or records built on the stack and copied, stall the loads
-/// that follow them).
-///
-/// Its position and velocity come from its records of this step, which the contact pass
-/// has just read (its centre is its body's: the arm is zero), and go only to the records
-/// of the next step: the world's copies (`bodies.position`, `velocity`,
-/// `angular_velocity`, `spheres.position`) are left behind until
-/// [`Pipeline::sync_world`] writes them, which halves the arrays the step streams through
-/// for a plain sphere.
-#[inline(always)]
-pub(super) fn kick_drift_plain(
-    inp: &BodyInputs,
-    m: &mut BodiesMut,
-    k: usize,
-    g: usize,
-    f: Vector,
-    t: Vector,
-    flag: &mut BodyFlag,
-) {
-    let i = m.body0 + k;
-    let (dt, half) = (inp.dt, inp.half);
-    let (cg, ck) = (*inp.geo[g].get(), *inp.kin[g].get());
-    // Its inverse mass from its record, which the pass has just read: its sphere's copy of
-    // the body's, the same value (both are `1 / mass` of its template), so the same bits
-    // (one array fewer to stream through).
-    let (inv_mass, inv_inertia) = (ck.inv_m, inp.inv_inertia[i].x);
-    debug_assert_eq!(inv_mass.to_bits(), inp.inv_mass[i].to_bits());
-    // The second half kick (its angular velocity is overwritten by the drift's below).
-    let mut v = ck.v + f * (half * inv_mass);
-    let mut l = m.l[k] + t * half;
-    // The next step's first half kick and drift.
-    v += f * (half * inv_mass);
-    let step = v * dt;
-    let x = cg.x + step;
-    l += t * half;
-    let w = l * inv_inertia;
-    // Its displacement since the list build is bounded by the steps, not measured (see
-    // [`Pipeline::displacement_bound`]). Its step is the body's (to rounding, which the
-    // near lists' spare margin covers).
-    flag.max_step2 = flag.max_step2.max(step.norm_squared());
-    m.l[k] = l;
-    // SAFETY: its own record, read above; this thread alone writes it, after every read
-    // of it in the pass (see [`Pipeline::forces`]).
-    unsafe {
-        inp.geo[g].put(Geo { x, r: cg.r });
-        inp.kin[g].put(ck.moved(v, w));
-    }
-    raise(flag, i, &v, &x, &l, step, inp.limit);
-}
-
 /// `(sin x, cos x)`. Rotation angles per step are tiny, where the Taylor series to x^7 / x^8
 /// is exact to below half an ulp (|x| < 1e-2: the first omitted terms are below 3e-21 of
 /// the result) and several times cheaper than the library call; larger angles use it.

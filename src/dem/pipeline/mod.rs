@@ -37,6 +37,7 @@
 //! | `chunk.rs` | one chunk: its touching pairs, the kernel, its wall contacts |
 //! | `sums.rs` | where each pair's shares are summed (the chunk's window, far shares) |
 //! | `finish.rs` | a group's sums gathered, the second half kick, the next drift; the drift's flags |
+//! | `plain.rs` | the same for plain spheres, one copy of the arithmetic over lanes of any width |
 //! | `guards.rs` | the energy balance and non-finite state |
 //! | `mod.rs` (here) | the pipeline, its scratch and counters, tethers |
 //!
@@ -65,6 +66,7 @@ mod finish;
 mod guards;
 mod integrate;
 mod pass;
+mod plain;
 mod schedule;
 mod sums;
 #[cfg(test)]
@@ -74,6 +76,7 @@ use chunk::*;
 use finish::*;
 use guards::*;
 use integrate::*;
+use plain::*;
 use schedule::*;
 pub use sums::FAR_BLOCKS;
 use sums::*;
