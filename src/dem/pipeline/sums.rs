@@ -1,7 +1,8 @@
 //! Where a pair's shares go: the chunk's window of spheres (its own and the halo above,
-//! summed densely, eight lanes at a time on AVX-512 or four on AVX2, the same bits as
-//! field by field) and the far shares of spheres beyond the halo, listed by block and
-//! gathered in a fixed order for the group that reads them ([`FarScratch`]).
+//! summed densely, eight lanes at a time on AVX-512 or four on AVX2, one loop over the
+//! unit's rows ([`SumUnit`]), the same bits as field by field) and the far shares of
+//! spheres beyond the halo, listed by block and gathered in a fixed order for the group
+//! that reads them ([`FarScratch`]).
 
 use super::*;
 
@@ -182,9 +183,60 @@ pub(super) fn shares_beyond(
     }
 }
 
-/// [`sum_batch`] on AVX2, but for the shares beyond the window: returns the mask of the
-/// lanes whose share is left to the caller. A sum is two 256-bit rows, `(force, torque x)`
-/// and `(torque y, z, 0, 0)`; four lanes' rows come from one transpose of their results.
+/// How a vector unit sums a batch's results into a window: as rows of a [`PairOut`]'s eight
+/// f64s (force, torque, two zeros), made for [`SumUnit::W`] lanes at a time by transposes
+/// in registers, each added with one load, add and store per register.
+///
+/// # Safety
+/// Each function needs the CPU to have the unit.
+pub(super) trait SumUnit {
+    /// Lanes a block of rows holds.
+    const W: usize;
+    /// One lane's sum, as the unit holds it.
+    type Row: Copy;
+    /// A block's rows.
+    type Rows: std::ops::Index<usize, Output = Self::Row>;
+    /// The rows of lanes `at..at + W` of `res`: the force and torque on the lower sphere,
+    /// and the share of the higher one (the opposite force, its torque).
+    unsafe fn rows(res: &PairResult, at: usize) -> (Self::Rows, Self::Rows);
+    /// `sum += row`, one component each.
+    unsafe fn add(sum: &mut PairOut, row: Self::Row);
+}
+
+/// [`sum_batch`] by unit `U`, but for the shares beyond the window: returns the mask of the
+/// lanes whose share is left to the caller. The adds are [`sum_batch_fields`]'s, one
+/// component each, in the same order: the same bits.
+///
+/// # Safety
+/// The CPU must have `U`'s unit.
+#[inline(always)]
+unsafe fn sum_batch_in<U: SumUnit>(res: &PairResult, group: &[Touch], to: &mut Window) -> u32 {
+    let mut beyond = 0;
+    // A batch is at most LANES pairs: the blocks are counted, so that one block of eight
+    // (AVX-512) is no loop at all.
+    for at in (0..LANES).step_by(U::W) {
+        if at >= group.len() {
+            break;
+        }
+        let block = &group[at..group.len().min(at + U::W)];
+        // SAFETY (the unit's functions): the caller's contract.
+        let (own, other) = unsafe { U::rows(res, at) };
+        for (m, &Touch { pair: q, sphere: k }) in block.iter().enumerate() {
+            let (q, l) = (q as usize, at + m);
+            to.hist[q] = lane(&res.h, l);
+            unsafe { U::add(&mut to.acc[k as usize], own[m]) };
+            let j = to.pj[q] as usize;
+            if j < to.reach {
+                unsafe { U::add(&mut to.acc[j - to.s0], other[m]) };
+            } else {
+                beyond |= 1 << l;
+            }
+        }
+    }
+    beyond
+}
+
+/// [`sum_batch_in`] on AVX2.
 ///
 /// # Safety
 /// The CPU must have AVX2. (Inlined into code compiled for AVX2, as [`contact_chunk`]'s
@@ -192,51 +244,56 @@ pub(super) fn shares_beyond(
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
 pub(super) unsafe fn sum_batch_avx2(res: &PairResult, group: &[Touch], to: &mut Window) -> u32 {
-    use std::arch::x86_64::*;
-    // SAFETY: a lane array is 8 f64s, and `at + 4 <= 8`.
-    let ld = |v: &[Real; LANES], at: usize| unsafe { _mm256_loadu_pd(v.as_ptr().add(at)) };
-    let sign = _mm256_set1_pd(-0.0);
-    let zero = _mm256_setzero_pd();
-    // SAFETY: a PairOut is eight f64s on a 64-byte boundary (`repr(C, align(64))`), and
-    // `sum` is one of `acc`'s (the indexing checked it); adding the rows' zeros leaves its
-    // last two zero.
-    let add = |sum: &mut PairOut, rows: (__m256d, __m256d)| unsafe {
-        let p = (sum as *mut PairOut).cast::<f64>();
-        _mm256_store_pd(p, _mm256_add_pd(_mm256_load_pd(p), rows.0));
-        _mm256_store_pd(p.add(4), _mm256_add_pd(_mm256_load_pd(p.add(4)), rows.1));
-    };
-    let (f, ti, tj) = (&res.force, &res.torque_i, &res.torque_j);
-    let mut beyond = 0;
-    for (half, quad) in group.chunks(4).enumerate() {
-        let at = 4 * half;
-        let f3 = [ld(&f[0], at), ld(&f[1], at), ld(&f[2], at)];
-        // SAFETY: the transposes only move lanes.
-        let (own_a, own_b, other_a, other_b) = unsafe {
+    // SAFETY: the caller's contract.
+    unsafe { sum_batch_in::<Avx2>(res, group, to) }
+}
+
+/// AVX2: a sum is two 256-bit rows, `(force, torque x)` and `(torque y, z, 0, 0)`; four
+/// lanes' rows come from one transpose of their results.
+#[cfg(target_arch = "x86_64")]
+impl SumUnit for Avx2 {
+    const W: usize = 4;
+    type Row = (std::arch::x86_64::__m256d, std::arch::x86_64::__m256d);
+    type Rows = [Self::Row; 4];
+
+    #[inline(always)]
+    unsafe fn rows(res: &PairResult, at: usize) -> (Self::Rows, Self::Rows) {
+        use std::arch::x86_64::*;
+        // SAFETY: a lane array is 8 f64s, and `at + 4 <= 8`; the CPU has AVX2 (the trait's
+        // contract); the transposes only move lanes.
+        unsafe {
+            let ld = |v: &[Real; LANES]| _mm256_loadu_pd(v.as_ptr().add(at));
+            let sign = _mm256_set1_pd(-0.0);
+            let zero = _mm256_setzero_pd();
+            let (f, ti, tj) = (&res.force, &res.torque_i, &res.torque_j);
+            let f3 = [ld(&f[0]), ld(&f[1]), ld(&f[2])];
+            let own_a = lanes::transpose_4x4([f3[0], f3[1], f3[2], ld(&ti[0])]);
+            let own_b = lanes::transpose_4x4([ld(&ti[1]), ld(&ti[2]), zero, zero]);
+            let other_a = lanes::transpose_4x4([
+                _mm256_xor_pd(f3[0], sign),
+                _mm256_xor_pd(f3[1], sign),
+                _mm256_xor_pd(f3[2], sign),
+                ld(&tj[0]),
+            ]);
+            let other_b = lanes::transpose_4x4([ld(&tj[1]), ld(&tj[2]), zero, zero]);
             (
-                lanes::transpose_4x4([f3[0], f3[1], f3[2], ld(&ti[0], at)]),
-                lanes::transpose_4x4([ld(&ti[1], at), ld(&ti[2], at), zero, zero]),
-                lanes::transpose_4x4([
-                    _mm256_xor_pd(f3[0], sign),
-                    _mm256_xor_pd(f3[1], sign),
-                    _mm256_xor_pd(f3[2], sign),
-                    ld(&tj[0], at),
-                ]),
-                lanes::transpose_4x4([ld(&tj[1], at), ld(&tj[2], at), zero, zero]),
+                std::array::from_fn(|m| (own_a[m], own_b[m])),
+                std::array::from_fn(|m| (other_a[m], other_b[m])),
             )
-        };
-        for (m, &Touch { pair: q, sphere: k }) in quad.iter().enumerate() {
-            let (q, l) = (q as usize, at + m);
-            to.hist[q] = lane(&res.h, l);
-            add(&mut to.acc[k as usize], (own_a[m], own_b[m]));
-            let j = to.pj[q] as usize;
-            if j < to.reach {
-                add(&mut to.acc[j - to.s0], (other_a[m], other_b[m]));
-            } else {
-                beyond |= 1 << l;
-            }
         }
     }
-    beyond
+
+    #[inline(always)]
+    unsafe fn add(sum: &mut PairOut, row: Self::Row) {
+        use std::arch::x86_64::*;
+        // SAFETY: a PairOut is eight f64s on a 64-byte boundary (`repr(C, align(64))`);
+        // adding the rows' zeros leaves its last two zero.
+        unsafe {
+            let p = (sum as *mut PairOut).cast::<f64>();
+            _mm256_store_pd(p, _mm256_add_pd(_mm256_load_pd(p), row.0));
+            _mm256_store_pd(p.add(4), _mm256_add_pd(_mm256_load_pd(p.add(4)), row.1));
+        }
+    }
 }
 
 /// [`sum_batch`] component by component.
@@ -266,65 +323,73 @@ pub(super) fn sum_batch_fields(
     }
 }
 
-/// [`sum_batch`] on AVX-512, but for the shares beyond the window: returns the mask of the
-/// lanes whose share is left to the caller.
+/// [`sum_batch_in`] on AVX-512.
 ///
 /// # Safety
 /// The CPU must have AVX-512F.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 pub(super) unsafe fn sum_batch_avx512(res: &PairResult, group: &[Touch], to: &mut Window) -> u32 {
-    use std::arch::x86_64::*;
-    // SAFETY: a lane array is 8 f64s.
-    let ld = |v: &[Real; LANES]| unsafe { _mm512_loadu_pd(v.as_ptr()) };
-    let neg = |v: __m512d| {
-        _mm512_castsi512_pd(_mm512_xor_si512(
-            _mm512_castpd_si512(v),
-            _mm512_set1_epi64(i64::MIN),
-        ))
-    };
-    let zero = _mm512_setzero_pd();
-    let f = [ld(&res.force[0]), ld(&res.force[1]), ld(&res.force[2])];
-    let (ti, tj) = (&res.torque_i, &res.torque_j);
-    // Row l: the lane's (force, torque, 0, 0), a PairOut's layout.
-    let own = lanes::transpose_8x8([
-        f[0],
-        f[1],
-        f[2],
-        ld(&ti[0]),
-        ld(&ti[1]),
-        ld(&ti[2]),
-        zero,
-        zero,
-    ]);
-    let other = lanes::transpose_8x8([
-        neg(f[0]),
-        neg(f[1]),
-        neg(f[2]),
-        ld(&tj[0]),
-        ld(&tj[1]),
-        ld(&tj[2]),
-        zero,
-        zero,
-    ]);
-    // SAFETY: a PairOut is eight f64s on a 64-byte boundary (`repr(C, align(64))`), and
-    // `sum` is one of `acc`'s (the indexing checked it); adding the rows' zeros leaves its
-    // last two zero.
-    let add = |sum: &mut PairOut, row: __m512d| unsafe {
-        let p = (sum as *mut PairOut).cast::<f64>();
-        _mm512_store_pd(p, _mm512_add_pd(_mm512_load_pd(p), row));
-    };
-    let mut beyond = 0;
-    for (l, &Touch { pair: q, sphere: k }) in group.iter().enumerate() {
-        let q = q as usize;
-        to.hist[q] = lane(&res.h, l);
-        add(&mut to.acc[k as usize], own[l]);
-        let j = to.pj[q] as usize;
-        if j < to.reach {
-            add(&mut to.acc[j - to.s0], other[l]);
-        } else {
-            beyond |= 1 << l;
+    // SAFETY: the caller's contract.
+    unsafe { sum_batch_in::<Avx512>(res, group, to) }
+}
+
+/// AVX-512: a lane's sum is one 512-bit row (a [`PairOut`] is one 64-byte line); the
+/// batch's eight rows come from one 8 x 8 transpose of its results.
+#[cfg(target_arch = "x86_64")]
+impl SumUnit for Avx512 {
+    const W: usize = LANES;
+    type Row = std::arch::x86_64::__m512d;
+    type Rows = [Self::Row; LANES];
+
+    #[inline(always)]
+    unsafe fn rows(res: &PairResult, _at: usize) -> (Self::Rows, Self::Rows) {
+        use std::arch::x86_64::*;
+        // SAFETY: a lane array is 8 f64s; the CPU has AVX-512F (the trait's contract).
+        unsafe {
+            let ld = |v: &[Real; LANES]| _mm512_loadu_pd(v.as_ptr());
+            let neg = |v: __m512d| {
+                _mm512_castsi512_pd(_mm512_xor_si512(
+                    _mm512_castpd_si512(v),
+                    _mm512_set1_epi64(i64::MIN),
+                ))
+            };
+            let zero = _mm512_setzero_pd();
+            let f = [ld(&res.force[0]), ld(&res.force[1]), ld(&res.force[2])];
+            let (ti, tj) = (&res.torque_i, &res.torque_j);
+            // Row l: the lane's (force, torque, 0, 0), a PairOut's layout.
+            let own = lanes::transpose_8x8([
+                f[0],
+                f[1],
+                f[2],
+                ld(&ti[0]),
+                ld(&ti[1]),
+                ld(&ti[2]),
+                zero,
+                zero,
+            ]);
+            let other = lanes::transpose_8x8([
+                neg(f[0]),
+                neg(f[1]),
+                neg(f[2]),
+                ld(&tj[0]),
+                ld(&tj[1]),
+                ld(&tj[2]),
+                zero,
+                zero,
+            ]);
+            (own, other)
         }
     }
-    beyond
+
+    #[inline(always)]
+    unsafe fn add(sum: &mut PairOut, row: Self::Row) {
+        use std::arch::x86_64::*;
+        // SAFETY: a PairOut is eight f64s on a 64-byte boundary (`repr(C, align(64))`);
+        // adding the rows' zeros leaves its last two zero.
+        unsafe {
+            let p = (sum as *mut PairOut).cast::<f64>();
+            _mm512_store_pd(p, _mm512_add_pd(_mm512_load_pd(p), row));
+        }
+    }
 }
