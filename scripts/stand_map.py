@@ -11,6 +11,10 @@ stood, how far the platen came down to re-seat) read with the official `mcap` re
 from NAME.log the run's last line (wall time, result). Writes the table between the markers
 `<!-- stand-map -->` and `<!-- /stand-map -->` of TABLE.md (the rest of the file is kept),
 and a bar plot of the share of particles lost per run.
+
+The table accumulates: a row already in TABLE.md whose run has no recording in OUT_DIR (one
+made in an earlier session, whose recording is gone) is kept, and a run recorded in OUT_DIR
+replaces its row; the rows are in the order of the runs' names.
 """
 
 import json
@@ -56,6 +60,25 @@ def recordings(out):
         yield path, path.with_suffix(".log")
 
 
+COLUMNS = ["run", "shape", "count", "eps0", "lost", "pct", "spread", "standing", "sag", "wall_s", "result"]
+START, STOP = "<!-- stand-map -->", "<!-- /stand-map -->"
+
+
+def table_rows(text):
+    """The rows of the table between the markers of TABLE.md's text, as main makes them."""
+    if START not in text or STOP not in text:
+        return []
+    rows = []
+    for line in text[text.index(START) + len(START):text.index(STOP)].splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) != len(COLUMNS) or cells[0] in ("run", "") or set(cells[0]) <= set("-"):
+            continue
+        r = dict(zip(COLUMNS, cells))
+        r["share"] = float(r["pct"]) / 100 if r["pct"] else None
+        rows.append(r)
+    return rows
+
+
 def main(out, table, plot):
     rows = []
     for path, log in recordings(out):
@@ -87,19 +110,22 @@ def main(out, table, plot):
                 sag=f"{float(un['sag_mm']):.2f}",
             )
         rows.append(row)
+    text = pathlib.Path(table).read_text() if pathlib.Path(table).exists() else f"{START}\n{STOP}\n"
+    made = {r["run"] for r in rows}
+    rows += [r for r in table_rows(text) if r["run"] not in made]
+    rows.sort(key=lambda r: r["run"])
     head = "| run | shape | particles | pre-strain | lost | lost % | beyond R | stands | re-seat [mm] | wall [s] | result |\n"
     head += "|---|---|---|---|---|---|---|---|---|---|---|\n"
     for r in rows:
-        r["pct"] = "" if r["share"] is None else f"{100 * r['share']:.1f}"
+        if "pct" not in r:
+            r["pct"] = "" if r["share"] is None else f"{100 * r['share']:.1f}"
     body = "".join(
         f"| {r['run']} | {r['shape']} | {r['count']} | {r['eps0']} | {r['lost']} | "
         f"{r['pct']} | {r['spread']} | "
         f"{r['standing']} | {r['sag']} | {r['wall_s']} | {r['result']} |\n"
         for r in rows
     )
-    text = pathlib.Path(table).read_text() if pathlib.Path(table).exists() else "<!-- stand-map -->\n<!-- /stand-map -->\n"
-    start, stop = "<!-- stand-map -->", "<!-- /stand-map -->"
-    a, b = text.index(start) + len(start), text.index(stop)
+    a, b = text.index(START) + len(START), text.index(STOP)
     pathlib.Path(table).write_text(text[:a] + "\n" + head + body + text[b:])
 
     import matplotlib
