@@ -1,6 +1,6 @@
 //! Plain spheres (one sphere a body, isotropic, moved with the pass) finished in lanes.
 //!
-//! The arithmetic is written once, over a lane type ([`Lane`]): the sums gathered, gravity
+//! The arithmetic is written once, over a lane type ([`Lanes`]): the sums gathered, gravity
 //! and damping ([`plain_forces`]), the second half kick, the next step's first half kick and
 //! drift, and the blow-up tests ([`plain_kick_drift`], [`plain_flags`]). A lane type is one
 //! f64 ([`kick_drift_plain`], the loop of [`finish_group_in`]), eight in an AVX-512 register
@@ -22,8 +22,8 @@ use super::*;
 
 /// A lane type: `W` f64s side by side, each operation lane by lane, correctly rounded (the
 /// scalar operation's bits in every lane).
-pub(super) trait Lane: Copy {
-    /// Lanes.
+pub(super) trait Lanes: Copy {
+    /// Lanes it holds.
     const W: usize;
     /// `x` in every lane.
     fn splat(x: Real) -> Self;
@@ -38,7 +38,7 @@ pub(super) trait Lane: Copy {
     fn lane(self, n: usize) -> Real;
 }
 
-impl Lane for Real {
+impl Lanes for Real {
     const W: usize = 1;
 
     #[inline(always)]
@@ -101,7 +101,7 @@ pub(super) struct PlainMoved<V> {
 /// masses: `0 + sum + gravity m (- v (visc m))` and `0 + sum (- l visc)`, as
 /// [`finish_group_in`] forms them for any body.
 #[inline(always)]
-pub(super) fn plain_forces<V: Lane>(
+pub(super) fn plain_forces<V: Lanes>(
     sum: &[V; 8],
     kin: &[V; 8],
     l: &[V; 3],
@@ -128,7 +128,7 @@ pub(super) fn plain_forces<V: Lane>(
 /// three), with half a step and a step `(half, dt)`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub(super) fn plain_kick_drift<V: Lane>(
+pub(super) fn plain_kick_drift<V: Lanes>(
     f: &[V; 3],
     t: &[V; 3],
     kin: &[V; 8],
@@ -171,7 +171,7 @@ pub(super) fn plain_kick_drift<V: Lane>(
 /// The drift's flags of a block of plain spheres, bodies `i..`, as `moved` left them: the
 /// largest step, and (if a lane may have raised one) [`raise`]'s, lane by lane.
 #[inline(always)]
-pub(super) fn plain_flags<V: Lane>(
+pub(super) fn plain_flags<V: Lanes>(
     flag: &mut BodyFlag,
     i: usize,
     moved: &PlainMoved<V>,
@@ -248,7 +248,7 @@ pub(super) fn kick_drift_plain(
     plain_flags(flag, i, &moved, inp.limit);
 }
 
-/// How a vector unit moves the records of a block of [`Lane::W`] plain spheres between
+/// How a vector unit moves the records of a block of [`Lanes::W`] plain spheres between
 /// memory and its lanes (`out[c]` lane `l` is slot `c` of row `l`; rows are consecutive).
 ///
 /// # Safety
@@ -256,7 +256,7 @@ pub(super) fn kick_drift_plain(
 /// or writes it does: `W` rows of eight f64 on a 64-byte boundary ([`PairOut`], [`Kin`]), of
 /// four on a 32-byte one ([`Geo`]), `3 W` f64s for the vectors.
 pub(super) trait PlainUnit {
-    type V: Lane;
+    type V: Lanes;
     /// Whether to ask for the body arrays two blocks on (they stream from memory: on
     /// AVX-512 the first load, waited on, took a seventh of the block's time).
     const PREFETCH: bool;
@@ -417,7 +417,7 @@ pub(super) struct Avx512;
 pub(super) struct Avx2;
 
 #[cfg(target_arch = "x86_64")]
-impl Lane for std::arch::x86_64::__m512d {
+impl Lanes for std::arch::x86_64::__m512d {
     const W: usize = 8;
 
     #[inline(always)]
@@ -466,7 +466,7 @@ impl Lane for std::arch::x86_64::__m512d {
 }
 
 #[cfg(target_arch = "x86_64")]
-impl Lane for std::arch::x86_64::__m256d {
+impl Lanes for std::arch::x86_64::__m256d {
     const W: usize = 4;
 
     #[inline(always)]
