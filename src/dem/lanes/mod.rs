@@ -29,8 +29,12 @@ use super::kernel::LANES;
 use super::material::MaterialId;
 
 mod fill;
+mod units;
 
 pub(crate) use fill::{fill_evaluate, Lane};
+pub(crate) use units::Lanes;
+#[cfg(target_arch = "x86_64")]
+pub(crate) use units::{Avx2, Avx512};
 
 /// A sphere's record as the threads of one contact pass share it: any thread reads it,
 /// and the thread that finishes its body writes the next step's record over it, in place,

@@ -54,7 +54,9 @@ use crate::math::{Real, Rotation, Vector};
 
 use super::error::BlowUp;
 use super::kernel::{self, PairBatch, PairResult, WallBatch, WallResult, LANES};
-use super::lanes::{self, Geo, Kin, Near, Record, Touch};
+use super::lanes::{self, Geo, Kin, Lanes, Near, Record, Touch};
+#[cfg(target_arch = "x86_64")]
+use super::lanes::{Avx2, Avx512};
 use super::mass::BodyTemplate;
 use super::material::{MaterialId, MaterialSet};
 use super::neighbor::{split_by_sphere_chunks, NearChunk, NeighborScratch, SPHERE_CHUNK};
