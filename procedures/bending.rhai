@@ -65,12 +65,20 @@ if lying - settled > PARAMS.slump * col.diameter_mm {
     return;
 }
 log(`the column lies on the supports: its top at mid-span ${fixed(lying, 2)} mm, ${fixed(settled, 2)} mm after ${fixed(settle, 3)} s`);
-// Back to SETUP to change fixtures (the column no longer touches the platen).
+// Back to SETUP to change fixtures (the column no longer touches the platen), and the
+// indenter down to 2 mm above the column's top: moves through air, which the operator makes
+// fast. The lying column is calmed meanwhile (the damping that brings a bed to rest while
+// it is poured, off since un-moulding), so that it comes to rest and the DEM skips the
+// steps of those moves instead of integrating a column that only rocks in place; the
+// damping is off again before the indenter comes down onto it at the test's speed.
+set_calm(20.0);
 command("instron", "FRAM:RET");
 query("instron", "*OPC?");
 command("instron", "FIXT BEND");
 stage("bending");
 let depth = col.diameter_mm / 2.0;
+column::move_to(turned.top_mm + 2.0);
+set_calm(0.0);
 let touch = column::approach(PARAMS, turned.top_mm + 2.0);
 // Gravity in the test, as a fraction of 9.81 m/s^2 (column::lighten).
 mark("test_start", #{ test: "bending", gravity: col.gravity, young_mpa: PARAMS.young });
