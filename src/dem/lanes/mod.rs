@@ -7,10 +7,11 @@
 //! (centre and radius, read for every listed pair) and [`Kin`] (velocity, angular
 //! velocity, inverse mass and material: one 64-byte cache line, read for pairs that
 //! touch). [`fill_evaluate`] copies eight touching pairs into the lanes of a
-//! [`PairBatch`](super::kernel::PairBatch) and has the kernel evaluate them. On a CPU with AVX-512 it loads each
-//! record whole and transposes eight of them in registers (eight `Kin` lines become the
-//! eight lane vectors of `v`, `w` and the inverse mass; eight `Geo` records the lanes of
-//! the centre and radius), instead of 27 scalar loads and stores per pair. On AVX2 it does
+//! [`PairBatch`](super::kernel::PairBatch) and has the kernel evaluate them. On a CPU with
+//! AVX-512 it loads each record whole and transposes eight of them in registers (eight
+//! `Kin` lines become the eight lane vectors of `v`, `w` and the inverse mass; eight `Geo`
+//! records the lanes of the centre and radius), instead of 27 scalar loads and stores per
+//! pair. On AVX2 it does
 //! the same four lanes at a time (a `Geo` record is one 256-bit row, a `Kin` line two);
 //! elsewhere it copies field by field. All only move bits (the centre difference is one
 //! subtraction per lane, as in the scalar law), so the batch is bitwise the same any way;
