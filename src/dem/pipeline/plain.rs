@@ -16,7 +16,8 @@
 //! Why not plain arrays of lanes, as the contact law ([`super::kernel`]) is written: given
 //! the transposed rows as arrays, the compiler split them into single lanes and rebuilt
 //! vectors from them, with the lanes spilled to the stack between (AVX-512: 1346
-//! instructions, 280 of them stack accesses, against 890 and 76 with vector lanes).
+//! instructions, 280 of them stack accesses, against 749 and 43 with the lane type, and 890
+//! and 76 for the hand-written AVX-512 function this replaced).
 
 use super::*;
 
