@@ -393,8 +393,8 @@ struct Stiffness {
 struct FlexTask {
     /// The forces on its particles' beads, one after another [N].
     forces: Vec<Vector>,
-    /// Each particle's rate of rotation as a rigid body [rad/s].
-    rates: Vec<Vector>,
+    /// Each particle's frame as a rigid body ([`frame_of`]), at the pass's positions.
+    frames: Vec<Frame>,
     /// The bonds' elastic energy [J].
     energy: Real,
 }
@@ -471,8 +471,9 @@ impl FlexSet {
     }
 
     /// The forces of every particle's bonds into `out` (its buffers reused from call to
-    /// call), and each particle's rate of rotation as a rigid body (`I^-1 L`, see
-    /// [`rigid_rate`]: the rate its beads spin at for the contacts), with `motion(b)` the
+    /// call), and each particle's frame as a rigid body ([`frame_of`]: its rate of rotation
+    /// `I^-1 L` is the rate its beads spin at for the contacts; its centre and inertia serve
+    /// [`FlexSet::weld_torques`] after the pass, the positions being the same), with `motion(b)` the
     /// position [m] and velocity [m/s] of bead body `b`, `mass(b)` its mass [kg] and own
     /// moment of inertia [kg m^2], and `material(b)` its contact material. In parallel over
     /// tasks of [`PARTICLES_PER_TASK`] particles.
@@ -494,7 +495,7 @@ impl FlexSet {
             .zip(out.tasks.par_iter_mut())
             .for_each(|(ps, task)| {
                 task.forces.clear();
-                task.rates.clear();
+                task.frames.clear();
                 task.energy = 0.0;
                 let (mut x, mut v, mut m) = (Vec::new(), Vec::new(), Vec::new());
                 for p in ps {
@@ -519,8 +520,7 @@ impl FlexSet {
                     task.forces.resize(base + n, Vector::zeros());
                     task.energy +=
                         particle_forces(shape, &x, &v, k, zeta, &mut task.forces[base..]);
-                    let beads = (0..n).map(|q| (x[q], v[q], m[q].0, m[q].1, Vector::zeros()));
-                    task.rates.push(rigid_rate(beads).rate);
+                    task.frames.push(frame_of(&x, &v, &m));
                 }
             });
         out.energy = out.tasks.iter().map(|t| t.energy).sum();
@@ -540,8 +540,9 @@ impl FlexSet {
 
     /// Moves the contacts' torques on each bead about its own centre to the particle as a
     /// whole: the beads are welded into the particle, they do not roll on their own. With
-    /// `tau` the sum of those torques and `I` the particle's inertia (as in
-    /// [`rigid_rate`]), the particle's angular acceleration `alpha = I^-1 tau` is given by
+    /// `tau` the sum of those torques and `I` the particle's inertia (its [`Frame`], which
+    /// `forces` holds from the [`FlexSet::evaluate`] of this pass: the positions have not
+    /// moved since), the particle's angular acceleration `alpha = I^-1 tau` is given by
     /// forces `m_k alpha x a_k` on the beads (`a_k` from the centre of mass: no net force,
     /// the torque `tau`), and the beads' own torques are taken off. With `kick`, the half
     /// kick of `half` [s] the pass gave the beads is corrected to match: each bead's
@@ -549,7 +550,13 @@ impl FlexSet {
     /// I_c alpha` (`I_c` the inertia of the beads' centres). A bead has no spin of its own:
     /// each is given its particle's rate after the correction, `I^-1 L`. In parallel over
     /// the tasks' bodies.
-    pub(crate) fn weld_torques(&self, b: &mut BodySet, kick: bool, half: Real) {
+    pub(crate) fn weld_torques(
+        &self,
+        b: &mut BodySet,
+        forces: &FlexForces,
+        kick: bool,
+        half: Real,
+    ) {
         let ranges = self.task_bodies();
         let BodySet {
             position,
@@ -575,32 +582,46 @@ impl FlexSet {
             .into_par_iter()
             .zip(ranges.par_iter())
             .zip(self.particles.par_chunks(PARTICLES_PER_TASK))
-            .for_each(|(((velocity, force, torque, spin, momentum), range), ps)| {
-                for p in ps {
-                    let first = p.first as usize;
-                    let beads = first..first + self.shapes[p.shape as usize].len();
-                    let local = beads.start - range.start..beads.end - range.start;
-                    let r = rigid_rate(beads.clone().zip(local.clone()).map(|(k, q)| {
-                        (position[k], velocity[q], mass[k], inertia[k].x, torque[q])
-                    }));
-                    let rate = if kick {
-                        let centres = r.inertia - crate::math::Matrix::identity() * r.own;
-                        r.inverse * (r.momentum + centres * r.acceleration * half)
-                    } else {
-                        r.rate
-                    };
-                    for (k, q) in beads.zip(local) {
-                        let f = (r.acceleration * mass[k]).cross(&(position[k] - r.centre));
-                        force[q] += f;
-                        torque[q] = Vector::zeros();
-                        if kick {
-                            velocity[q] += f * (half * inv_mass[k]);
+            .zip(forces.tasks.par_iter())
+            .for_each(
+                |((((velocity, force, torque, spin, momentum), range), ps), task)| {
+                    for (p, frame) in ps.iter().zip(&task.frames) {
+                        let first = p.first as usize;
+                        let beads = first..first + self.shapes[p.shape as usize].len();
+                        let local = beads.start - range.start..beads.end - range.start;
+                        let (mut m_total, mut v_mean) = (0.0, Vector::zeros());
+                        for (k, q) in beads.clone().zip(local.clone()) {
+                            m_total += mass[k];
+                            v_mean += velocity[q] * mass[k];
                         }
-                        spin[q] = rate;
-                        momentum[q] = rate * inertia[k].x;
+                        if m_total > 0.0 {
+                            v_mean /= m_total;
+                        }
+                        let (mut l, mut tau) = (Vector::zeros(), Vector::zeros());
+                        for (k, q) in beads.clone().zip(local.clone()) {
+                            let a = position[k] - frame.centre;
+                            l += (a * mass[k]).cross(&(velocity[q] - v_mean));
+                            tau += torque[q];
+                        }
+                        let alpha = frame.inverse * tau;
+                        let rate = if kick {
+                            frame.inverse * (l + frame.centres * alpha * half)
+                        } else {
+                            frame.inverse * l
+                        };
+                        for (k, q) in beads.zip(local) {
+                            let f = (alpha * mass[k]).cross(&(position[k] - frame.centre));
+                            force[q] += f;
+                            torque[q] = Vector::zeros();
+                            if kick {
+                                velocity[q] += f * (half * inv_mass[k]);
+                            }
+                            spin[q] = rate;
+                            momentum[q] = rate * inertia[k].x;
+                        }
                     }
-                }
-            });
+                },
+            );
     }
 
     /// Calls `f(body, force, rate)` for every bead of task `t` (of
@@ -617,10 +638,10 @@ impl FlexSet {
         let ps =
             &self.particles[(t * PARTICLES_PER_TASK).min(n)..((t + 1) * PARTICLES_PER_TASK).min(n)];
         let mut k = 0;
-        for (p, rate) in ps.iter().zip(&task.rates) {
+        for (p, frame) in ps.iter().zip(&task.frames) {
             let n = self.shapes[p.shape as usize].len();
             for (i, force) in task.forces[k..k + n].iter().enumerate() {
-                f(p.first as usize + i, *force, *rate);
+                f(p.first as usize + i, *force, frame.rate);
             }
             k += n;
         }
@@ -721,64 +742,73 @@ fn particle_forces(
     energy
 }
 
-/// What [`rigid_rate`] finds of a particle's beads.
-struct Rigid {
-    /// Rate of rotation `I^-1 L` [rad/s].
-    rate: Vector,
-    /// Angular acceleration `I^-1 sum tau` [rad/s^2].
-    acceleration: Vector,
+/// A flexible particle as a rigid body at its beads' positions ([`frame_of`]).
+#[derive(Clone, Copy, Debug)]
+struct Frame {
     /// Centre of mass [m].
     centre: Vector,
-    /// Angular momentum `L` about the centre of mass [kg m^2/s].
-    momentum: Vector,
-    /// Inertia `I` about the centre of mass, the beads' own included [kg m^2].
-    inertia: crate::math::Matrix,
-    /// `I^-1` (zero where `I` is singular).
+    /// `I^-1`, with `I` the inertia about the centre of mass, the beads' own moments
+    /// included (zero where `I` is singular) [1/(kg m^2)].
     inverse: crate::math::Matrix,
-    /// The sum of the beads' own moments of inertia [kg m^2].
-    own: Real,
+    /// The inertia of the beads' centres alone about the centre of mass (`I` less the
+    /// beads' own moments) [kg m^2].
+    centres: crate::math::Matrix,
+    /// Rate of rotation `I^-1 L` [rad/s], `L` the angular momentum about the centre of mass.
+    rate: Vector,
 }
 
-/// For beads `(x, v, m, I_b, tau)`: the rate of rotation, angular acceleration and centre
-/// of mass, with `L` and `I` about the centre of mass, the beads' own inertia `I_b`
-/// included (so that a straight particle, whose beads' centres are on one line, has one).
-fn rigid_rate(beads: impl Iterator<Item = (Vector, Vector, Real, Real, Vector)> + Clone) -> Rigid {
+/// The [`Frame`] of beads at positions `x` [m] with velocities `v` [m/s] and `(mass, own
+/// moment of inertia)` `m` [kg, kg m^2]: the beads' own inertia is included in `I`, so that
+/// a straight particle, whose beads' centres lie on one line, has one. The second moments
+/// are summed as six numbers (the inertia is symmetric), and each particle's frame is found
+/// once a pass: [`FlexSet::weld_torques`] takes the centre and the inertia from it.
+fn frame_of(x: &[Vector], v: &[Vector], m: &[(Real, Real)]) -> Frame {
+    use crate::math::Matrix;
     let (mut mass, mut centre, mut velocity) = (0.0, Vector::zeros(), Vector::zeros());
-    for (x, v, m, _, _) in beads.clone() {
+    for ((x, v), &(m, _)) in x.iter().zip(v).zip(m) {
         mass += m;
         centre += x * m;
         velocity += v * m;
     }
-    let mut r = Rigid {
-        rate: Vector::zeros(),
-        acceleration: Vector::zeros(),
-        centre: Vector::zeros(),
-        momentum: Vector::zeros(),
-        inertia: crate::math::Matrix::zeros(),
-        inverse: crate::math::Matrix::zeros(),
-        own: 0.0,
-    };
     if mass <= 0.0 {
-        return r;
+        return Frame {
+            centre: Vector::zeros(),
+            inverse: Matrix::zeros(),
+            centres: Matrix::zeros(),
+            rate: Vector::zeros(),
+        };
     }
     centre /= mass;
     velocity /= mass;
-    r.centre = centre;
-    let mut tau = Vector::zeros();
-    for (x, v, m, own, t) in beads {
+    let [mut xx, mut yy, mut zz, mut xy, mut xz, mut yz, mut own] = [0.0; 7];
+    let mut momentum = Vector::zeros();
+    for ((x, v), &(m, o)) in x.iter().zip(v).zip(m) {
         let a = x - centre;
-        r.inertia +=
-            crate::math::Matrix::identity() * (m * a.norm_squared() + own) - a * a.transpose() * m;
-        r.own += own;
-        r.momentum += a.cross(&(v - velocity)) * m;
-        tau += t;
+        let ma = a * m;
+        xx += ma.x * a.x;
+        yy += ma.y * a.y;
+        zz += ma.z * a.z;
+        xy += ma.x * a.y;
+        xz += ma.x * a.z;
+        yz += ma.y * a.z;
+        own += o;
+        momentum += ma.cross(&(v - velocity));
     }
-    if let Some(inv) = r.inertia.try_inverse() {
-        r.inverse = inv;
-        r.rate = inv * r.momentum;
-        r.acceleration = inv * tau;
+    #[rustfmt::skip]
+    let centres = Matrix::new(
+        yy + zz, -xy, -xz,
+        -xy, xx + zz, -yz,
+        -xz, -yz, xx + yy,
+    );
+    let inverse = (centres + Matrix::identity() * own)
+        .try_inverse()
+        .unwrap_or_else(Matrix::zeros);
+    Frame {
+        centre,
+        inverse,
+        centres,
+        rate: inverse * momentum,
     }
-    r
 }
 
 /// The dihedral angle [rad] of four points, in (-pi, pi], and its gradient with respect to

@@ -459,7 +459,9 @@ impl Pipeline {
         }
         let half = 0.5 * dt;
         if bonded {
-            world.flex.weld_torques(&mut world.bodies, kick, half);
+            world
+                .flex
+                .weld_torques(&mut world.bodies, &self.flex, kick, half);
         }
         self.tethers(world, kick, half);
         if kick {
