@@ -473,10 +473,10 @@ impl FlexSet {
     /// The forces of every particle's bonds into `out` (its buffers reused from call to
     /// call), and each particle's frame as a rigid body ([`frame_of`]: its rate of rotation
     /// `I^-1 L` is the rate its beads spin at for the contacts; its centre and inertia serve
-    /// [`FlexSet::weld_torques`] after the pass, the positions being the same), with `motion(b)` the
-    /// position [m] and velocity [m/s] of bead body `b`, `mass(b)` its mass [kg] and own
-    /// moment of inertia [kg m^2], and `material(b)` its contact material. In parallel over
-    /// tasks of [`PARTICLES_PER_TASK`] particles.
+    /// [`FlexSet::weld_torques`] after the pass, at the same positions), with `motion(b)`
+    /// the position [m] and velocity [m/s] of bead body `b`, `mass(b)` its mass [kg] and
+    /// own moment of inertia [kg m^2], and `material(b)` its contact material. In parallel
+    /// over tasks of [`PARTICLES_PER_TASK`] particles.
     pub(crate) fn evaluate(
         &self,
         motion: impl Fn(usize) -> (Vector, Vector) + Sync,
